@@ -1,0 +1,75 @@
+"""The arena data model: static obstacles (walls are boxes too) and a start pose."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+from turtlescout.turtlebot2 import SCAN_HEIGHT
+
+
+@dataclass(frozen=True)
+class Pose2D:
+    """A planar pose: position in metres, yaw in radians (counter-clockwise)."""
+
+    x: float
+    y: float
+    yaw: float = 0.0
+
+
+@dataclass(frozen=True)
+class Obstacle:
+    """A static obstacle standing on the floor.
+
+    ``shape`` is ``"box"`` (``size_x``, ``size_y`` along its own axes, rotated by
+    ``yaw_deg``) or ``"cylinder"`` (``radius``). All lengths are in metres.
+    """
+
+    shape: str
+    x: float
+    y: float
+    height: float
+    size_x: float = 0.0
+    size_y: float = 0.0
+    radius: float = 0.0
+    yaw_deg: float = 0.0
+    name: str = ""
+
+    @property
+    def yaw(self) -> float:
+        return math.radians(self.yaw_deg)
+
+    @property
+    def visible(self) -> bool:
+        """Whether the depth scan plane hits it; lower obstacles only the bumpers feel."""
+        return self.height > SCAN_HEIGHT
+
+
+@dataclass(frozen=True)
+class World:
+    """An arena: its obstacles, the robot's start pose and where it came from."""
+
+    obstacles: tuple[Obstacle, ...]
+    start: Pose2D
+    name: str = ""
+    source: str = ""
+    meta: dict = field(default_factory=dict, compare=False, hash=False)
+
+    def bounds(self, margin: float = 0.0) -> tuple[float, float, float, float]:
+        """Axis-aligned bounds ``(xmin, ymin, xmax, ymax)`` of all obstacles."""
+        xs: list[float] = []
+        ys: list[float] = []
+        for ob in self.obstacles:
+            if ob.shape == "cylinder":
+                r = ob.radius
+                xs += [ob.x - r, ob.x + r]
+                ys += [ob.y - r, ob.y + r]
+            else:
+                c, s = abs(math.cos(ob.yaw)), abs(math.sin(ob.yaw))
+                hx = 0.5 * (ob.size_x * c + ob.size_y * s)
+                hy = 0.5 * (ob.size_x * s + ob.size_y * c)
+                xs += [ob.x - hx, ob.x + hx]
+                ys += [ob.y - hy, ob.y + hy]
+        xs += [self.start.x]
+        ys += [self.start.y]
+        return min(xs) - margin, min(ys) - margin, max(xs) + margin, max(ys) + margin
