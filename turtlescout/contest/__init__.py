@@ -1,0 +1,1 @@
+"""The contest: runner, referee and scoring (ground truth; never steers the robot)."""

@@ -1,0 +1,112 @@
+"""The referee: speed rules, collisions, path and the time limit, from ground truth.
+
+It only watches; it never steers the robot.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from turtlescout import turtlebot2 as tb
+from turtlescout.sim.simulator import TruthState
+from turtlescout.world.geometry import min_signed_distance
+from turtlescout.world.model import World
+
+EPISODE_GAP_S = 0.2  # a contact gap shorter than this continues the same episode
+
+
+@dataclass(frozen=True)
+class RefereeConfig:
+    """Contest rules. Speeds in m/s, clearance from the body edge in m."""
+
+    max_speed: float = tb.MAX_SPEED
+    near_speed: float = tb.NEAR_SPEED
+    near_clearance: float = tb.NEAR_CLEARANCE
+    tolerance: float = 0.01
+    smoothing_s: float = 0.25
+    time_limit_s: float = tb.TIME_LIMIT_S
+
+
+@dataclass(frozen=True)
+class Bump:
+    """One contact episode with an obstacle."""
+
+    time: float
+    x: float
+    y: float
+    obstacle: int
+    visible: bool
+
+
+class Referee:
+    """Watches truth samples (every 50 ms) and judges them at the end."""
+
+    def __init__(self, world: World, config: RefereeConfig | None = None):
+        self.world = world
+        self.config = config or RefereeConfig()
+        self._t: list[float] = []
+        self._x: list[float] = []
+        self._y: list[float] = []
+        self._v: list[float] = []
+        self.bumps: list[Bump] = []
+        self._last_contact: dict[int, float] = {}
+
+    def observe(self, samples: list[TruthState]) -> None:
+        for s in samples:
+            self._t.append(s.time)
+            self._x.append(s.x)
+            self._y.append(s.y)
+            self._v.append(s.v_forward)
+            for c in s.contacts:
+                last = self._last_contact.get(c.obstacle, -math.inf)
+                if s.time - last > EPISODE_GAP_S:
+                    visible = self.world.obstacles[c.obstacle].visible
+                    self.bumps.append(Bump(s.time, c.x, c.y, c.obstacle, visible))
+                self._last_contact[c.obstacle] = s.time
+
+    def smoothed_speed(self) -> np.ndarray:
+        """Forward speed averaged over the trailing ``smoothing_s`` window."""
+        t, v = np.asarray(self._t), np.asarray(self._v)
+        if len(t) == 0:
+            return v
+        dt = np.diff(t, prepend=t[0] - (t[1] - t[0] if len(t) > 1 else 0.02))
+        window = max(1, int(round(self.config.smoothing_s / float(np.median(dt)))))
+        csum = np.concatenate([[0.0], np.cumsum(v)])
+        idx = np.arange(1, len(v) + 1)
+        lo = np.maximum(0, idx - window)
+        return (csum[idx] - csum[lo]) / (idx - lo)
+
+    def clearance(self) -> np.ndarray:
+        """Distance from the body edge to the nearest obstacle of any height."""
+        x, y = np.asarray(self._x), np.asarray(self._y)
+        return min_signed_distance(self.world.obstacles, x, y) - tb.BASE_RADIUS
+
+    def summary(self) -> dict:
+        cfg = self.config
+        t = np.asarray(self._t)
+        x, y = np.asarray(self._x), np.asarray(self._y)
+        if len(t) == 0:
+            return {
+                "path_length_m": 0.0, "max_speed_mps": 0.0, "speed_violation_s": 0.0,
+                "speed_violation_fast_s": 0.0, "speed_violation_near_s": 0.0,
+                "visible_collisions": 0, "invisible_bumps": 0, "moved_after_limit_m": 0.0,
+            }
+        dt = np.diff(t, prepend=t[0] - (t[1] - t[0] if len(t) > 1 else 0.02))
+        step = np.hypot(np.diff(x, prepend=x[0]), np.diff(y, prepend=y[0]))
+        before = t <= cfg.time_limit_s + 1e-9
+        speed = np.abs(self.smoothed_speed())
+        fast = speed > cfg.max_speed + cfg.tolerance
+        near = (speed > cfg.near_speed + cfg.tolerance) & (self.clearance() < cfg.near_clearance)
+        return {
+            "path_length_m": float(step[before].sum()),
+            "max_speed_mps": float(speed[before].max()),
+            "speed_violation_s": float(dt[(fast | near) & before].sum()),
+            "speed_violation_fast_s": float(dt[fast & before].sum()),
+            "speed_violation_near_s": float(dt[near & before].sum()),
+            "visible_collisions": sum(1 for b in self.bumps if b.visible),
+            "invisible_bumps": sum(1 for b in self.bumps if not b.visible),
+            "moved_after_limit_m": float(step[~before].sum()),
+        }

@@ -1,0 +1,225 @@
+"""Play one contest: simulator -> messages -> robot stack, watched by the referee.
+
+Every output is written even when the controller fails or the run is interrupted.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+import traceback
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from turtlescout import turtlebot2 as tb
+from turtlescout.contest.referee import Referee, RefereeConfig
+from turtlescout.contest.scoring import Scorer, first_time_reaching
+from turtlescout.msgs import OccupancyGrid, Twist
+from turtlescout.robot.controllers.base import ControllerInfo, load_controller
+from turtlescout.robot.mapping.base import make_mapper
+from turtlescout.robot.stack import ControllerError, RobotStack
+from turtlescout.sim.simulator import SimConfig, Simulator
+from turtlescout.world.model import World
+
+CONTROL_PERIOD_S = 1.0 / tb.CONTROL_RATE_HZ
+COVERAGE_PERIOD_S = 1.0
+AFTER_LIMIT_S = 2.0  # keep simulating this long after the stop, to see if it still moves
+
+
+@dataclass
+class RunConfig:
+    """What to play. ``controller`` is a built-in name or ``module:Class``."""
+
+    world: World
+    controller: str = "wander"
+    mapper: str = "odometry"
+    odometry_noise: str = "gazebo"
+    seed: int = 0
+    time_limit_s: float = tb.TIME_LIMIT_S
+    scan_noise_std: float = 0.0
+    referee: RefereeConfig | None = None
+
+
+@dataclass
+class RunRecord:
+    """Everything recorded during a run, enough to write every output."""
+
+    config: RunConfig
+    status: str = "running"
+    error: str | None = None
+    traceback: str | None = None
+    sim_time_s: float = 0.0
+    wall_time_s: float = 0.0
+    trajectory: list[tuple[float, ...]] = field(default_factory=list)
+    coverage_t: list[float] = field(default_factory=list)
+    coverage: list[float] = field(default_factory=list)
+    final_map: OccupancyGrid | None = None
+    referee: Referee | None = None
+    scorer: Scorer | None = None
+    metrics: dict = field(default_factory=dict)
+
+
+# All poses in the world frame; odometry and the estimate placed there by the start pose.
+TRAJECTORY_COLUMNS = (
+    "t", "true_x", "true_y", "true_yaw", "odom_x", "odom_y", "odom_yaw",
+    "est_x", "est_y", "est_yaw", "cmd_linear", "cmd_angular",
+)
+
+
+def to_world(world: World, x: float, y: float, yaw: float) -> tuple[float, float, float]:
+    """A pose of the robot's odom/map frame placed in the world by the start pose."""
+    s = world.start
+    c, sn = math.cos(s.yaw), math.sin(s.yaw)
+    wyaw = math.atan2(math.sin(yaw + s.yaw), math.cos(yaw + s.yaw))
+    return s.x + c * x - sn * y, s.y + sn * x + c * y, wyaw
+
+
+def play(config: RunConfig, progress=None) -> RunRecord:
+    """Run one contest and return its record (never raises for controller faults).
+
+    ``progress`` is called as ``progress(sim_time, coverage, realtime_factor)`` about
+    once per simulated second. ``KeyboardInterrupt`` ends the run with status
+    ``interrupted``; the record is still complete up to that point.
+    """
+    rec = RunRecord(config)
+    world = config.world
+    referee_cfg = config.referee or RefereeConfig(time_limit_s=config.time_limit_s)
+    rec.referee = Referee(world, referee_cfg)
+    rec.scorer = Scorer(world)
+    sim = Simulator(
+        world,
+        SimConfig(config.odometry_noise, config.scan_noise_std, seed=config.seed),
+    )
+    mapper = make_mapper(config.mapper, seed=config.seed)
+    controller = load_controller(config.controller)
+    info = ControllerInfo(config.seed, config.time_limit_s, CONTROL_PERIOD_S)
+    start_wall = time.perf_counter()
+    stack: RobotStack | None = None
+    try:
+        stack = RobotStack(controller, mapper, info)
+        _loop(sim, stack, rec, progress, start_wall)
+        rec.status = "completed"
+    except ControllerError as exc:
+        rec.status, rec.error, rec.traceback = "controller-error", str(exc), traceback.format_exc()
+    except KeyboardInterrupt:
+        rec.status, rec.error = "interrupted", "interrupted by the user"
+    except Exception as exc:  # a fault of ours: keep what we have, report it
+        rec.status, rec.error, rec.traceback = "crashed", repr(exc), traceback.format_exc()
+    finally:
+        if rec.status != "completed":
+            sim.command(Twist())
+            with _ignore_interrupt():
+                rec.referee.observe(sim.advance(CONTROL_PERIOD_S))
+        rec.sim_time_s = min(sim.time, config.time_limit_s)
+        rec.wall_time_s = time.perf_counter() - start_wall
+        rec.final_map = mapper.grid()
+        rec.metrics = compute_metrics(rec)
+    return rec
+
+
+class _ignore_interrupt:
+    def __enter__(self):
+        return self
+
+    def __exit__(self, exc_type, exc, tb_):
+        return exc_type is KeyboardInterrupt
+
+
+def _loop(sim: Simulator, stack: RobotStack, rec: RunRecord, progress, start_wall: float) -> None:
+    cfg = rec.config
+    world = cfg.world
+    limit = cfg.time_limit_s
+    next_coverage = 0.0
+    n_steps = int(round(limit / CONTROL_PERIOD_S))
+    for _ in range(n_steps):
+        now = sim.time
+        odom = sim.odometry()
+        result = stack.step(now, sim.scan(), sim.bumpers(), odom)
+        cmd = result.command
+        sim.command(cmd)
+        truth = sim.truth()
+        pose = result.observation.pose
+        est = to_world(world, pose.x, pose.y, pose.yaw) if pose else (math.nan,) * 3
+        rec.trajectory.append(
+            (now, truth.x, truth.y, truth.yaw, *to_world(world, odom.x, odom.y, odom.yaw), *est,
+             cmd.linear_x, cmd.angular_z)
+        )
+        if now >= next_coverage - 1e-9:
+            rec.coverage_t.append(now)
+            rec.coverage.append(rec.scorer.coverage(result.observation.map))
+            next_coverage += COVERAGE_PERIOD_S
+            if progress is not None:
+                wall = time.perf_counter() - start_wall
+                progress(now, rec.coverage[-1], now / wall if wall > 0 else 0.0)
+        rec.referee.observe(sim.advance(CONTROL_PERIOD_S))
+    # Time is up: the robot is commanded to zero; the referee sees whether it still moves.
+    rec.sim_time_s = sim.time
+    rec.coverage_t.append(sim.time)
+    rec.coverage.append(rec.scorer.coverage(stack.mapper.grid()))
+    sim.command(Twist())
+    for _ in range(int(round(AFTER_LIMIT_S / CONTROL_PERIOD_S))):
+        sim.command(Twist())
+        rec.referee.observe(sim.advance(CONTROL_PERIOD_S))
+
+
+def _none_if_nan(v):
+    return None if v is None or (isinstance(v, float) and not math.isfinite(v)) else v
+
+
+def compute_metrics(rec: RunRecord) -> dict:
+    cfg = rec.config
+    scorer = rec.scorer
+    cov_t, cov = rec.coverage_t, rec.coverage
+    final_cov = scorer.coverage(rec.final_map) if rec.final_map is not None else 0.0
+    accuracy = scorer.map_accuracy(rec.final_map) if rec.final_map is not None else math.nan
+    metrics = {
+        "status": rec.status,
+        "world": cfg.world.source or cfg.world.name,
+        "world_name": cfg.world.name,
+        "controller": cfg.controller,
+        "mapper": cfg.mapper,
+        "odometry_noise": cfg.odometry_noise,
+        "seed": cfg.seed,
+        "time_limit_s": cfg.time_limit_s,
+        "sim_time_s": round(rec.sim_time_s, 3),
+        "wall_time_s": round(rec.wall_time_s, 3),
+        "realtime_factor": round(rec.sim_time_s / rec.wall_time_s, 1) if rec.wall_time_s else 0.0,
+        "coverage": round(final_cov, 4),
+        "explorable_m2": round(scorer.explorable_m2, 3),
+        "coverage_curve": [[round(t, 2), round(c, 4)] for t, c in zip(cov_t, cov, strict=True)],
+        "t90_s": first_time_reaching(cov_t, cov, 0.90),
+        "t95_s": first_time_reaching(cov_t, cov, 0.95),
+        "t99_s": first_time_reaching(cov_t, cov, 0.99),
+        "map_accuracy": _none_if_nan(round(accuracy, 4) if math.isfinite(accuracy) else accuracy),
+    }
+    metrics.update(rec.referee.summary())
+    metrics["bumps"] = [
+        {"t": round(b.time, 2), "x": round(b.x, 3), "y": round(b.y, 3), "obstacle": b.obstacle,
+         "visible": b.visible}
+        for b in rec.referee.bumps
+    ]
+    if rec.error:
+        metrics["error"] = rec.error
+    return metrics
+
+
+def write_outputs(rec: RunRecord, out_dir: Path) -> None:
+    """Write metrics.json, map.pgm/.yaml, trajectory.csv, report.png (and the traceback)."""
+    from turtlescout.outputs.mapfiles import write_ros_map
+    from turtlescout.outputs.report import save_report
+
+    out_dir.mkdir(parents=True, exist_ok=True)
+    (out_dir / "metrics.json").write_text(json.dumps(rec.metrics, indent=1) + "\n")
+    if rec.traceback:
+        (out_dir / "traceback.txt").write_text(rec.traceback)
+    if rec.final_map is not None:
+        write_ros_map(rec.final_map, out_dir / "map")
+    traj = np.asarray(rec.trajectory, dtype=float).reshape(-1, len(TRAJECTORY_COLUMNS))
+    np.savetxt(
+        out_dir / "trajectory.csv", traj, delimiter=",", fmt="%.5f",
+        header=",".join(TRAJECTORY_COLUMNS), comments="",
+    )
+    save_report(rec, out_dir / "report.png")

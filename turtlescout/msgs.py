@@ -1,0 +1,151 @@
+"""ROS-shaped messages: the only thing the robot stack ever sees.
+
+Frozen dataclasses mirroring ``sensor_msgs/LaserScan``, ``kobuki_msgs/BumperEvent``,
+``nav_msgs/Odometry``, ``nav_msgs/OccupancyGrid`` and ``geometry_msgs/Twist``, flattened
+to the fields a planar robot uses. Angles are radians, lengths metres, times seconds.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from enum import IntEnum
+
+import numpy as np
+
+
+@dataclass(frozen=True)
+class LaserScan:
+    """A planar range scan; ``ranges[0]`` is the rightmost beam (``angle_min``).
+
+    Invalid beams (too near or too far) are NaN, never inf.
+    """
+
+    stamp: float
+    angle_min: float
+    angle_max: float
+    angle_increment: float
+    range_min: float
+    range_max: float
+    ranges: np.ndarray
+    frame_id: str = "camera_depth_frame"
+
+    @property
+    def angles(self) -> np.ndarray:
+        """Bearing of every beam in the sensor frame."""
+        return self.angle_min + self.angle_increment * np.arange(len(self.ranges))
+
+
+class Bumper(IntEnum):
+    """Kobuki bumper ids, as in ``kobuki_msgs/BumperEvent``."""
+
+    LEFT = 0
+    CENTER = 1
+    RIGHT = 2
+
+
+class BumperState(IntEnum):
+    RELEASED = 0
+    PRESSED = 1
+
+
+@dataclass(frozen=True)
+class BumperEvent:
+    """One bumper changed state."""
+
+    stamp: float
+    bumper: Bumper
+    state: BumperState
+
+
+@dataclass(frozen=True)
+class BumperStates:
+    """The current state of all three bumpers plus the events since the last step."""
+
+    left: bool = False
+    center: bool = False
+    right: bool = False
+    events: tuple[BumperEvent, ...] = ()
+
+    @property
+    def any(self) -> bool:
+        return self.left or self.center or self.right
+
+
+@dataclass(frozen=True)
+class Odometry:
+    """Pose of ``base_footprint`` in ``odom`` (starts at 0, 0, 0) and body-frame velocity."""
+
+    stamp: float
+    x: float
+    y: float
+    yaw: float
+    linear_x: float = 0.0
+    angular_z: float = 0.0
+    frame_id: str = "odom"
+    child_frame_id: str = "base_footprint"
+
+
+@dataclass(frozen=True)
+class Twist:
+    """A velocity command: forward speed (m/s) and turn rate (rad/s, left positive)."""
+
+    linear_x: float = 0.0
+    angular_z: float = 0.0
+
+    def is_finite(self) -> bool:
+        return math.isfinite(self.linear_x) and math.isfinite(self.angular_z)
+
+
+@dataclass(frozen=True)
+class OccupancyGrid:
+    """An occupancy map like ``nav_msgs/OccupancyGrid``.
+
+    ``data[i, j]`` is -1 (unknown), 0 (free) or 100 (occupied); row ``i`` runs along
+    y and column ``j`` along x. Cell ``[0, 0]`` has its corner at
+    ``(origin_x, origin_y)`` in ``frame_id``.
+    """
+
+    stamp: float
+    resolution: float
+    origin_x: float
+    origin_y: float
+    data: np.ndarray
+    frame_id: str = "odom"
+
+    UNKNOWN = -1
+    FREE = 0
+    OCCUPIED = 100
+
+    @property
+    def known(self) -> np.ndarray:
+        return self.data != self.UNKNOWN
+
+    def cell_of(self, x: float, y: float) -> tuple[int, int]:
+        """Row and column of the cell containing point ``(x, y)`` of ``frame_id``."""
+        return (
+            int(math.floor((y - self.origin_y) / self.resolution)),
+            int(math.floor((x - self.origin_x) / self.resolution)),
+        )
+
+
+@dataclass(frozen=True)
+class Pose:
+    """The robot's own best pose estimate in the map frame."""
+
+    x: float
+    y: float
+    yaw: float
+
+
+@dataclass(frozen=True)
+class Observation:
+    """Everything a controller gets each control step (10 Hz). Never ground truth."""
+
+    time: float
+    scan: LaserScan | None
+    bumpers: BumperStates
+    odom: Odometry
+    map: OccupancyGrid | None = None
+    pose: Pose | None = None
+    extras: dict = field(default_factory=dict)

@@ -1,0 +1,1 @@
+"""Outputs: map files, pictures, metrics."""

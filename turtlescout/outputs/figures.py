@@ -1,0 +1,153 @@
+"""Pictures of arenas, drawn to scale with matplotlib's object-oriented API (no GUI)."""
+
+from __future__ import annotations
+
+import math
+import os
+
+import numpy as np
+from matplotlib.axes import Axes
+from matplotlib.figure import Figure
+from matplotlib.lines import Line2D
+from matplotlib.patches import Circle, Patch, Polygon
+
+from turtlescout.turtlebot2 import BASE_RADIUS
+from turtlescout.world.model import Obstacle, World
+
+TALL_COLOUR = "#3c3c3c"
+LOW_COLOUR = "#b5452f"  # brick red
+START_COLOUR = "#1f77b4"
+START_FILL = (0.12, 0.47, 0.71, 0.15)  # START_COLOUR, mostly transparent
+LOW_LABEL = "low wall (invisible to scan)"
+
+
+def obstacle_patch(ob: Obstacle, **style) -> Circle | Polygon:
+    """A matplotlib patch of an obstacle's footprint, in world metres."""
+    if ob.shape == "cylinder":
+        return Circle((ob.x, ob.y), ob.radius, **style)
+    c, s = math.cos(ob.yaw), math.sin(ob.yaw)
+    hx, hy = ob.size_x / 2, ob.size_y / 2
+    local = np.array([[-hx, -hy], [hx, -hy], [hx, hy], [-hx, hy]])
+    corners = local @ np.array([[c, s], [-s, c]]) + (ob.x, ob.y)
+    return Polygon(corners, closed=True, **style)
+
+
+def draw_arena(
+    ax: Axes,
+    world: World,
+    *,
+    tall_colour: str = TALL_COLOUR,
+    low_colour: str = LOW_COLOUR,
+    show_start: bool = True,
+) -> list:
+    """Draw a world's obstacles and start pose on ``ax``, to scale.
+
+    Parameters
+    ----------
+    ax : matplotlib.axes.Axes
+        Target axes; their aspect is set to equal.
+    world : World
+        The arena.
+    tall_colour, low_colour : str
+        Fill of obstacles the scan sees, and of those below the scan plane.
+    show_start : bool
+        Draw the robot disk at the start pose with an arrow along its heading.
+
+    Returns
+    -------
+    list
+        Legend handles for what was drawn (pass them to ``ax.legend``).
+    """
+    has_tall = has_low = False
+    for ob in world.obstacles:
+        colour = tall_colour if ob.visible else low_colour
+        has_tall |= ob.visible
+        has_low |= not ob.visible
+        ax.add_patch(obstacle_patch(ob, facecolor=colour, edgecolor=colour, linewidth=0.5))
+
+    handles: list = []
+    if has_tall:
+        handles.append(Patch(facecolor=tall_colour, edgecolor=tall_colour, label="obstacle"))
+    if has_low:
+        handles.append(Patch(facecolor=low_colour, edgecolor=low_colour, label=LOW_LABEL))
+    if show_start:
+        handles.append(_draw_start(ax, world))
+
+    ax.set_aspect("equal")
+    xmin, ymin, xmax, ymax = world.bounds(margin=0.1)
+    ax.set_xlim(xmin, xmax)
+    ax.set_ylim(ymin, ymax)
+    return handles
+
+
+def save_arena_png(
+    world: World, path: str | os.PathLike[str], *, dpi: int = 120, title: str | None = None
+) -> None:
+    """Save a titled, to-scale picture of an arena with metre axes and a legend.
+
+    Parameters
+    ----------
+    world : World
+        The arena.
+    path : str or path-like
+        Destination PNG.
+    dpi : int
+        Resolution; the figure is 6.4 x 6.4 inches.
+    title : str, optional
+        Defaults to the world's name (or its source).
+    """
+    fig = Figure(figsize=(6.4, 6.4), layout="constrained")
+    ax = fig.add_subplot()
+    handles = draw_arena(ax, world)
+    ax.set_title(title if title is not None else world.name or world.source)
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.grid(True, color="#dddddd", linewidth=0.5)
+    ax.set_axisbelow(True)
+    ax.legend(
+        handles=handles,
+        loc="upper center",
+        bbox_to_anchor=(0.5, -0.09),
+        ncols=3,
+        frameon=False,
+        fontsize="small",
+    )
+    fig.savefig(path, dpi=dpi)
+
+
+def _draw_start(ax: Axes, world: World) -> Line2D:
+    """Robot disk outline and a heading arrow at the start pose; returns a legend handle."""
+    s = world.start
+    ax.add_patch(
+        Circle(
+            (s.x, s.y),
+            BASE_RADIUS,
+            facecolor=START_FILL,
+            edgecolor=START_COLOUR,
+            linewidth=1.5,
+            zorder=3,
+        )
+    )
+    length = 1.5 * BASE_RADIUS  # reaches past the disk so the heading reads at a glance
+    ax.arrow(
+        s.x,
+        s.y,
+        length * math.cos(s.yaw),
+        length * math.sin(s.yaw),
+        width=0.02,
+        head_width=0.09,
+        head_length=0.08,
+        length_includes_head=True,
+        color=START_COLOUR,
+        zorder=4,
+    )
+    return Line2D(
+        [],
+        [],
+        color=START_COLOUR,
+        marker="o",
+        markerfacecolor=START_FILL,
+        markersize=10,
+        linestyle="none",
+        label="start (robot disk)",
+    )

@@ -1,0 +1,117 @@
+"""Kobuki odometry: translation from the wheel encoders, yaw from encoders or gyro.
+
+The ``odom`` frame starts at (0, 0, 0) at the start pose.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from turtlescout import turtlebot2 as tb
+from turtlescout.errors import InputError
+from turtlescout.msgs import Odometry
+
+
+@dataclass(frozen=True)
+class OdometryNoise:
+    """How odometry is made and how it errs.
+
+    Attributes
+    ----------
+    translation : "truth" or "encoders".
+    yaw : "truth", "gyro" (true yaw plus a tiny random-walk drift) or "encoders".
+    wheel_scale_std : per-run relative error of each wheel's radius (a systematic drift).
+    slip_std : relative noise on each wheel's increment, redrawn every physics chunk.
+    gyro_drift_std : random-walk gyro drift, rad per sqrt(s).
+    """
+
+    name: str
+    translation: str
+    yaw: str
+    wheel_scale_std: float = 0.0
+    slip_std: float = 0.0
+    gyro_drift_std: float = 0.0
+
+
+NOISE_PROFILES: dict[str, OdometryNoise] = {
+    "none": OdometryNoise("none", translation="truth", yaw="truth"),
+    "gazebo": OdometryNoise("gazebo", translation="encoders", yaw="gyro", gyro_drift_std=2e-5),
+    "realistic": OdometryNoise(
+        "realistic", translation="encoders", yaw="encoders", wheel_scale_std=0.003, slip_std=0.12
+    ),
+    "high": OdometryNoise(
+        "high", translation="encoders", yaw="encoders", wheel_scale_std=0.01, slip_std=0.3
+    ),
+}
+
+
+def noise_profile(name: str) -> OdometryNoise:
+    """Look a profile up by name, or fail with a one-line error."""
+    try:
+        return NOISE_PROFILES[name]
+    except KeyError:
+        known = ", ".join(NOISE_PROFILES)
+        raise InputError(f"--odometry-noise: unknown profile '{name}' (expected {known})") from None
+
+
+def wrap_angle(a: float) -> float:
+    return math.atan2(math.sin(a), math.cos(a))
+
+
+class OdometryModel:
+    """Integrates wheel increments (and the gyro) into an odometry pose."""
+
+    def __init__(self, profile: OdometryNoise, rng: np.random.Generator):
+        self.profile = profile
+        self.rng = rng
+        self.scale = 1.0 + rng.normal(0.0, profile.wheel_scale_std, size=2)
+        self.x = self.y = self.yaw = 0.0
+        self.gyro_bias = 0.0
+        self.linear_x = self.angular_z = 0.0
+
+    def update(
+        self,
+        d_left: float,
+        d_right: float,
+        true_rel: tuple[float, float, float],
+        true_dyaw: float,
+        dt: float,
+    ) -> None:
+        """Advance by one physics chunk.
+
+        ``d_left``/``d_right`` are wheel arc lengths from the encoders, ``true_rel`` the
+        true pose relative to the start, ``true_dyaw`` the true yaw change.
+        """
+        p = self.profile
+        if p.translation == "truth":
+            x, y, yaw = true_rel
+            dist = math.hypot(x - self.x, y - self.y)
+            self.linear_x = dist / dt if dt > 0 else 0.0
+            self.angular_z = wrap_angle(yaw - self.yaw) / dt if dt > 0 else 0.0
+            self.x, self.y, self.yaw = x, y, yaw
+            return
+        wheels = np.array([d_left, d_right]) * self.scale
+        if p.slip_std > 0.0:
+            wheels *= 1.0 + self.rng.normal(0.0, p.slip_std, size=2)
+        dist = 0.5 * (wheels[0] + wheels[1])
+        if p.yaw == "encoders":
+            dyaw = (wheels[1] - wheels[0]) / tb.WHEEL_SEPARATION
+        else:
+            if p.gyro_drift_std > 0.0 and dt > 0:
+                self.gyro_bias += self.rng.normal(0.0, p.gyro_drift_std * math.sqrt(dt))
+            dyaw = true_dyaw + self.gyro_bias * dt
+        mid = self.yaw + 0.5 * dyaw
+        self.x += dist * math.cos(mid)
+        self.y += dist * math.sin(mid)
+        self.yaw = wrap_angle(self.yaw + dyaw)
+        if dt > 0:
+            self.linear_x, self.angular_z = dist / dt, dyaw / dt
+
+    def message(self, stamp: float) -> Odometry:
+        return Odometry(
+            stamp=stamp, x=self.x, y=self.y, yaw=self.yaw,
+            linear_x=self.linear_x, angular_z=self.angular_z,
+        )

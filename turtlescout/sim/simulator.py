@@ -1,0 +1,205 @@
+"""The simulated TurtleBot 2: physics, sensors and ground truth for the referee."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from turtlescout import turtlebot2 as tb
+from turtlescout.msgs import (
+    Bumper,
+    BumperEvent,
+    BumperState,
+    BumperStates,
+    LaserScan,
+    Odometry,
+    Twist,
+)
+from turtlescout.sim.bumpers import bumper_for_bearing
+from turtlescout.sim.model import TIMESTEP, build_mjcf
+from turtlescout.sim.odometry import OdometryModel, noise_profile, wrap_angle
+from turtlescout.sim.scan import DepthScanner
+from turtlescout.world.model import World
+
+CHUNK_STEPS = 10  # physics steps between sensor/referee samples (50 ms)
+MAX_WHEEL_SPEED = 0.7 / tb.WHEEL_RADIUS  # rad/s, Kobuki's 0.7 m/s
+
+
+@dataclass(frozen=True)
+class SimConfig:
+    """Simulation settings. Every random choice flows from ``seed``."""
+
+    odometry_noise: str = "gazebo"
+    scan_noise_std: float = 0.0
+    seed: int = 0
+
+
+@dataclass(frozen=True)
+class Contact:
+    """A contact between the robot base and an obstacle (ground truth)."""
+
+    obstacle: int
+    x: float
+    y: float
+    z: float
+
+
+@dataclass(frozen=True)
+class TruthState:
+    """Ground truth at one instant; for the referee and scoring only."""
+
+    time: float
+    x: float
+    y: float
+    yaw: float
+    v_forward: float
+    omega: float
+    contacts: tuple[Contact, ...]
+
+
+def _yaw_of(quat: np.ndarray) -> float:
+    w, x, y, z = quat
+    return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+
+
+class Simulator:
+    """A MuJoCo world stepping a TurtleBot 2.
+
+    ``command`` sets the velocity, ``advance`` steps physics, and ``scan``,
+    ``bumpers`` and ``odometry`` read the robot's sensors as messages.
+    ``truth`` is ground truth, for the referee only.
+    """
+
+    def __init__(self, world: World, config: SimConfig | None = None):
+        self.world = world
+        self.config = config or SimConfig()
+        rng = np.random.default_rng(self.config.seed)
+        scan_rng, odom_rng = rng.spawn(2)
+        self.model = mujoco.MjModel.from_xml_string(build_mjcf(world))
+        self.data = mujoco.MjData(self.model)
+        mujoco.mj_forward(self.model, self.data)
+        m = self.model
+        self._base_geom = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "base_body")
+        self._obstacle_geom0 = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, "obstacle0")
+        self._n_obstacles = len(world.obstacles)
+        self._wheel_qadr = [
+            m.jnt_qposadr[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, name)]
+            for name in ("wheel_left", "wheel_right")
+        ]
+        self.scanner = DepthScanner(m, self.config.scan_noise_std, scan_rng)
+        self.odom = OdometryModel(noise_profile(self.config.odometry_noise), odom_rng)
+        self._last_cmd_time = -math.inf
+        self._wheel_target = np.zeros(2)
+        self._wheel_angles = self._read_wheels()
+        self._yaw = _yaw_of(self.data.qpos[3:7])
+        self._bumper_state = {b: False for b in Bumper}
+        self._events: list[BumperEvent] = []
+        self._contacts: tuple[Contact, ...] = ()
+
+    @property
+    def time(self) -> float:
+        return float(self.data.time)
+
+    # -- commands -------------------------------------------------------------
+    def command(self, twist: Twist) -> None:
+        """Send a velocity command; the base stops if none arrives for 0.6 s."""
+        half = 0.5 * tb.WHEEL_SEPARATION
+        left = (twist.linear_x - half * twist.angular_z) / tb.WHEEL_RADIUS
+        right = (twist.linear_x + half * twist.angular_z) / tb.WHEEL_RADIUS
+        self._wheel_target = np.clip([left, right], -MAX_WHEEL_SPEED, MAX_WHEEL_SPEED)
+        self._last_cmd_time = self.time
+
+    # -- physics ---------------------------------------------------------------
+    def advance(self, duration: float) -> list[TruthState]:
+        """Step physics for ``duration`` seconds; one truth sample every 50 ms."""
+        chunk_dt = CHUNK_STEPS * TIMESTEP
+        n_chunks = max(1, round(duration / chunk_dt))
+        samples = []
+        for _ in range(n_chunks):
+            if self.time - self._last_cmd_time > tb.CMD_TIMEOUT_S:
+                self._wheel_target = np.zeros(2)
+            self.data.ctrl[:] = self._wheel_target
+            mujoco.mj_step(self.model, self.data, nstep=CHUNK_STEPS)
+            samples.append(self._after_chunk(chunk_dt))
+        return samples
+
+    def _read_wheels(self) -> np.ndarray:
+        return np.array([self.data.qpos[a] for a in self._wheel_qadr])
+
+    def _after_chunk(self, dt: float) -> TruthState:
+        d = self.data
+        x, y = float(d.qpos[0]), float(d.qpos[1])
+        yaw = _yaw_of(d.qpos[3:7])
+        wheels = self._read_wheels()
+        d_wheels = (wheels - self._wheel_angles) * tb.WHEEL_RADIUS
+        self._wheel_angles = wheels
+        true_dyaw = wrap_angle(yaw - self._yaw)
+        self._yaw = yaw
+        self.odom.update(d_wheels[0], d_wheels[1], self._true_relative(x, y, yaw), true_dyaw, dt)
+        self._contacts = self._read_contacts()
+        self._update_bumpers(x, y, yaw)
+        c, s = math.cos(yaw), math.sin(yaw)
+        v_forward = c * float(d.qvel[0]) + s * float(d.qvel[1])
+        return TruthState(self.time, x, y, yaw, v_forward, float(d.qvel[5]), self._contacts)
+
+    def _true_relative(self, x: float, y: float, yaw: float) -> tuple[float, float, float]:
+        s = self.world.start
+        c, sn = math.cos(s.yaw), math.sin(s.yaw)
+        dx, dy = x - s.x, y - s.y
+        return c * dx + sn * dy, -sn * dx + c * dy, wrap_angle(yaw - s.yaw)
+
+    def _read_contacts(self) -> tuple[Contact, ...]:
+        d = self.data
+        if d.ncon == 0:
+            return ()
+        g1, g2 = d.contact.geom1, d.contact.geom2
+        lo, hi = self._obstacle_geom0, self._obstacle_geom0 + self._n_obstacles
+        contacts = []
+        for k in np.flatnonzero((g1 == self._base_geom) | (g2 == self._base_geom)):
+            other = int(g2[k] if g1[k] == self._base_geom else g1[k])
+            if lo <= other < hi:
+                px, py, pz = d.contact.pos[k]
+                contacts.append(Contact(other - lo, float(px), float(py), float(pz)))
+        return tuple(contacts)
+
+    def _update_bumpers(self, x: float, y: float, yaw: float) -> None:
+        pressed = set()
+        for c in self._contacts:
+            if tb.BUMPER_Z_MIN <= c.z <= tb.BUMPER_Z_MAX:
+                bearing = math.atan2(c.y - y, c.x - x) - yaw
+                bumper = bumper_for_bearing(bearing)
+                if bumper is not None:
+                    pressed.add(bumper)
+        for b in Bumper:
+            now = b in pressed
+            if now != self._bumper_state[b]:
+                self._bumper_state[b] = now
+                state = BumperState.PRESSED if now else BumperState.RELEASED
+                self._events.append(BumperEvent(self.time, b, state))
+
+    # -- sensors (messages) ----------------------------------------------------
+    def scan(self) -> LaserScan:
+        d = self.data
+        return self.scanner.scan(d, float(d.qpos[0]), float(d.qpos[1]), self._yaw, self.time)
+
+    def bumpers(self) -> BumperStates:
+        """Current bumper states and the events since the last call."""
+        events, self._events = tuple(self._events), []
+        st = self._bumper_state
+        return BumperStates(st[Bumper.LEFT], st[Bumper.CENTER], st[Bumper.RIGHT], events)
+
+    def odometry(self) -> Odometry:
+        return self.odom.message(self.time)
+
+    # -- ground truth (referee only) -------------------------------------------
+    def truth(self) -> TruthState:
+        d = self.data
+        c, s = math.cos(self._yaw), math.sin(self._yaw)
+        v = c * float(d.qvel[0]) + s * float(d.qvel[1])
+        return TruthState(
+            self.time, float(d.qpos[0]), float(d.qpos[1]), self._yaw, v, float(d.qvel[5]),
+            self._contacts,
+        )

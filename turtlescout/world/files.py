@@ -1,0 +1,325 @@
+"""World files (format ``turtlescout-world/1``): load, validate and save arenas as YAML.
+
+A world file looks like::
+
+    format: turtlescout-world/1
+    name: practice
+    start: {x: 0.64, y: -1.93, yaw_deg: 29}
+    obstacles:
+      - {shape: box, x: -0.02, y: -2.98, size_x: 6.15, size_y: 0.15, yaw_deg: 0, height: 0.6}
+      - {shape: cylinder, x: 1.59, y: 0.65, radius: 0.3, height: 0.6, name: bin}
+
+Lengths are metres, angles degrees; ``x``, ``y`` are centres in the world frame and
+``start`` is the robot base centre. Every problem is reported as a one-line
+:class:`~turtlescout.errors.InputError` such as
+``arena.yaml: obstacles[3].radius: must be > 0``.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from turtlescout.errors import input_error
+from turtlescout.turtlebot2 import BASE_RADIUS
+from turtlescout.world.geometry import min_signed_distance, signed_distance
+from turtlescout.world.model import Obstacle, Pose2D, World
+
+FORMAT = "turtlescout-world/1"
+
+TOP_KEYS = ("format", "name", "start", "obstacles")
+START_KEYS = ("x", "y", "yaw_deg")
+# Per shape: (required numeric fields, optional numeric fields); ``shape`` and
+# ``name`` are allowed for every shape.
+SHAPE_FIELDS: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
+    "box": (("x", "y", "size_x", "size_y", "height"), ("yaw_deg",)),
+    "cylinder": (("x", "y", "radius", "height"), ()),
+}
+POSITIVE_FIELDS = ("size_x", "size_y", "radius", "height")
+
+
+def load_world(path: str | os.PathLike[str]) -> World:
+    """Read and validate a world file.
+
+    Parameters
+    ----------
+    path : str or path-like
+        The file; it is named in error messages exactly as given.
+
+    Returns
+    -------
+    World
+        With ``source`` set to ``str(path)`` and ``name`` taken from the file or,
+        when absent, the file's stem.
+
+    Raises
+    ------
+    InputError
+        One line naming the file and the offending field.
+    """
+    source = str(path)
+    try:
+        text = Path(path).read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise input_error(source, "", "file not found") from None
+    except IsADirectoryError:
+        raise input_error(source, "", "is a directory, not a world file") from None
+    except UnicodeDecodeError:
+        raise input_error(source, "", "not a text file (expected UTF-8 YAML)") from None
+    except OSError as exc:
+        raise input_error(source, "", f"cannot read: {exc.strerror or exc}") from None
+    try:
+        data = yaml.safe_load(text)
+    except yaml.YAMLError as exc:
+        raise _yaml_error(source, exc) from None
+    return parse_world(data, source)
+
+
+def parse_world(data: Any, source: str) -> World:
+    """Validate the decoded contents of a world file and build a :class:`World`.
+
+    Parameters
+    ----------
+    data : Any
+        What ``yaml.safe_load`` returned; anything but a suitable mapping is an error.
+    source : str
+        Where the data came from, used in messages and as ``World.source``; the
+        default name is its stem.
+
+    Returns
+    -------
+    World
+
+    Raises
+    ------
+    InputError
+        One line naming ``source`` and the offending field.
+    """
+    if not isinstance(data, dict):
+        raise input_error(
+            source,
+            "",
+            f"must be a YAML mapping with format, start and obstacles, got {_describe(data)}",
+        )
+    if "format" not in data:
+        raise input_error(source, "format", f"missing (expected {FORMAT!r})")
+    if data["format"] != FORMAT:
+        raise input_error(source, "format", f"expected {FORMAT!r}, got {data['format']!r}")
+    _check_keys(data, TOP_KEYS, source, "")
+
+    name = data.get("name")
+    if name is None:
+        name = Path(source).stem
+    elif not isinstance(name, str):
+        raise input_error(source, "name", "must be a string")
+
+    start = _parse_start(data, source)
+
+    if "obstacles" not in data:
+        raise input_error(source, "obstacles", "missing")
+    items = data["obstacles"]
+    if not isinstance(items, list):
+        raise input_error(source, "obstacles", f"must be a list, got {_describe(items)}")
+    if not items:
+        raise input_error(source, "obstacles", "must list at least one obstacle")
+    obstacles = tuple(
+        _parse_obstacle(item, source, f"obstacles[{i}]") for i, item in enumerate(items)
+    )
+
+    _check_start_clear(start, obstacles, source)
+    return World(obstacles=obstacles, start=start, name=name, source=source)
+
+
+def world_to_dict(world: World) -> dict[str, Any]:
+    """The world-file mapping of a world; :func:`parse_world` inverts it exactly.
+
+    Obstacle names are written only when non-empty; the world name likewise.
+    """
+    data: dict[str, Any] = {"format": FORMAT}
+    if world.name:
+        data["name"] = world.name
+    data["start"] = {
+        "x": float(world.start.x),
+        "y": float(world.start.y),
+        "yaw_deg": _yaw_to_deg(world.start.yaw),
+    }
+    data["obstacles"] = [_obstacle_to_dict(ob) for ob in world.obstacles]
+    return data
+
+
+def save_world(world: World, path: str | os.PathLike[str]) -> None:
+    """Write a world file: a header comment, then one flow-style line per obstacle.
+
+    Parameters
+    ----------
+    world : World
+        The arena; ``load_world(path)`` gives it back (with ``source=str(path)``).
+    path : str or path-like
+        Destination; overwritten if it exists.
+    """
+    data = world_to_dict(world)
+    title = " ".join(world.name.split())  # a comment must stay on one line
+    lines = [
+        f"# turtlescout world file{': ' + title if title else ''}",
+        "# Lengths in metres, angles in degrees; x, y are centres in the world frame,",
+        "# start is the robot base centre. Obstacles lower than the scan plane are",
+        "# felt only by the bumpers.",
+        _flow_line("format", data["format"]),
+    ]
+    if "name" in data:
+        lines.append(_flow_line("name", data["name"]))
+    lines.append(_flow_line("start", data["start"]))
+    lines.append("obstacles:")
+    lines += [f"  - {_flow(ob)}" for ob in data["obstacles"]]
+    Path(path).write_text("\n".join(lines) + "\n", encoding="utf-8")
+
+
+# --- validation helpers ----------------------------------------------------------------
+
+
+def _parse_start(data: dict, source: str) -> Pose2D:
+    if "start" not in data:
+        raise input_error(source, "start", "missing")
+    raw = data["start"]
+    if not isinstance(raw, dict):
+        raise input_error(
+            source,
+            "start",
+            f"must be a mapping like {{x: 0, y: 0, yaw_deg: 0}}, got {_describe(raw)}",
+        )
+    _check_keys(raw, START_KEYS, source, "start")
+    x = _required_number(raw, "x", source, "start")
+    y = _required_number(raw, "y", source, "start")
+    yaw_deg = _number(raw["yaw_deg"], source, "start.yaw_deg") if "yaw_deg" in raw else 0.0
+    return Pose2D(x, y, math.radians(yaw_deg))
+
+
+def _parse_obstacle(raw: Any, source: str, where: str) -> Obstacle:
+    if not isinstance(raw, dict):
+        raise input_error(source, where, f"must be a mapping, got {_describe(raw)}")
+    if "shape" not in raw:
+        raise input_error(source, f"{where}.shape", "missing")
+    shape = raw["shape"]
+    if not isinstance(shape, str) or shape not in SHAPE_FIELDS:
+        raise input_error(
+            source, f"{where}.shape", f"unknown shape {shape!r} (expected box or cylinder)"
+        )
+    required, optional = SHAPE_FIELDS[shape]
+    _check_keys(raw, ("shape", *required, *optional, "name"), source, where)
+
+    values: dict[str, Any] = {name: _required_number(raw, name, source, where) for name in required}
+    for name in optional:
+        if name in raw:
+            values[name] = _number(raw[name], source, f"{where}.{name}")
+    for name in POSITIVE_FIELDS:
+        if name in values and values[name] <= 0.0:
+            raise input_error(source, f"{where}.{name}", "must be > 0")
+    if "name" in raw:
+        if not isinstance(raw["name"], str):
+            raise input_error(source, f"{where}.name", "must be a string")
+        values["name"] = raw["name"]
+    return Obstacle(shape=shape, **values)
+
+
+def _check_start_clear(start: Pose2D, obstacles: tuple[Obstacle, ...], source: str) -> None:
+    """Reject a start whose robot disk overlaps an obstacle (touching is allowed)."""
+    if float(min_signed_distance(obstacles, start.x, start.y)) >= BASE_RADIUS:
+        return
+    for i, ob in enumerate(obstacles):
+        if float(signed_distance(ob, start.x, start.y)) < BASE_RADIUS:
+            label = f"obstacles[{i}]" + (f" {ob.name!r}" if ob.name else "")
+            raise input_error(
+                source, "start", f"robot at ({start.x:g}, {start.y:g}) overlaps {label}"
+            )
+
+
+def _check_keys(raw: dict, allowed: tuple[str, ...], source: str, where: str) -> None:
+    for key in raw:
+        if key not in allowed:
+            raise input_error(source, f"{where}.{key}" if where else str(key), "unknown key")
+
+
+def _required_number(raw: dict, key: str, source: str, where: str) -> float:
+    if key not in raw:
+        raise input_error(source, f"{where}.{key}", "missing")
+    return _number(raw[key], source, f"{where}.{key}")
+
+
+def _number(value: Any, source: str, where: str) -> float:
+    """A finite float from an int or float (bools, strings, None are not numbers)."""
+    if isinstance(value, bool) or not isinstance(value, int | float):
+        raise input_error(source, where, "must be a number")
+    try:
+        result = float(value)
+    except OverflowError:
+        result = math.inf
+    if not math.isfinite(result):
+        raise input_error(source, where, "must be finite")
+    return result
+
+
+def _yaml_error(source: str, exc: yaml.YAMLError) -> Exception:
+    mark = getattr(exc, "problem_mark", None)
+    problem = getattr(exc, "problem", None) or str(exc)
+    problem = " ".join(str(problem).split())  # keep it on one line
+    where = f"line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""
+    return input_error(source, where, f"invalid YAML: {problem}")
+
+
+def _describe(value: Any) -> str:
+    if value is None:
+        return "nothing"
+    if isinstance(value, bool):
+        return "a boolean"
+    if isinstance(value, int | float):
+        return "a number"
+    if isinstance(value, str):
+        return "a string"
+    if isinstance(value, list):
+        return "a list"
+    if isinstance(value, dict):
+        return "a mapping"
+    return type(value).__name__
+
+
+# --- writing helpers -------------------------------------------------------------------
+
+
+def _obstacle_to_dict(ob: Obstacle) -> dict[str, Any]:
+    out: dict[str, Any] = {"shape": ob.shape, "x": float(ob.x), "y": float(ob.y)}
+    if ob.shape == "cylinder":
+        out["radius"] = float(ob.radius)
+    else:
+        out |= {
+            "size_x": float(ob.size_x),
+            "size_y": float(ob.size_y),
+            "yaw_deg": float(ob.yaw_deg),
+        }
+    out["height"] = float(ob.height)
+    if ob.name:
+        out["name"] = ob.name
+    return out
+
+
+def _yaw_to_deg(yaw: float) -> float:
+    """Degrees for a yaw in radians, preferring a short decimal that maps back exactly."""
+    deg = math.degrees(yaw)
+    short = round(deg, 9)
+    return short if math.radians(short) == yaw else deg
+
+
+def _flow(value: Any) -> str:
+    return (
+        yaml.safe_dump(value, default_flow_style=True, sort_keys=False, width=math.inf)
+        .strip()
+        .removesuffix("\n...")
+        .strip()
+    )
+
+
+def _flow_line(key: str, value: Any) -> str:
+    return _flow({key: value})[1:-1]  # drop the enclosing braces
