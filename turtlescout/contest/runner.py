@@ -84,6 +84,7 @@ def play(config: RunConfig, progress=None) -> RunRecord:
     once per simulated second. ``KeyboardInterrupt`` ends the run with status
     ``interrupted``; the record is still complete up to that point.
     """
+    start_wall = time.perf_counter()
     rec = RunRecord(config)
     world = config.world
     referee_cfg = config.referee or RefereeConfig(time_limit_s=config.time_limit_s)
@@ -96,7 +97,6 @@ def play(config: RunConfig, progress=None) -> RunRecord:
     mapper = make_mapper(config.mapper, seed=config.seed)
     controller = load_controller(config.controller)
     info = ControllerInfo(config.seed, config.time_limit_s, CONTROL_PERIOD_S)
-    start_wall = time.perf_counter()
     stack: RobotStack | None = None
     try:
         stack = RobotStack(controller, mapper, info)

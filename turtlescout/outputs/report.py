@@ -43,7 +43,7 @@ def draw_map_in_world(ax, grid: OccupancyGrid, start_x: float, start_y: float, s
 def save_report(rec: RunRecord, path: Path) -> None:
     world = rec.config.world
     m = rec.metrics
-    fig = Figure(figsize=(14, 5.2), dpi=100)
+    fig = Figure(figsize=(14, 5.8), dpi=100)
     ax_arena, ax_map, ax_cov = fig.subplots(1, 3, gridspec_kw={"width_ratios": [1, 1, 1.1]})
     traj = np.asarray(rec.trajectory, dtype=float)
 
@@ -66,7 +66,8 @@ def save_report(rec: RunRecord, path: Path) -> None:
             p = np.asarray(pts)
             handles.append(ax_arena.scatter(p[:, 0], p[:, 1], marker=marker, color=colour,
                                             s=40, zorder=5, label=label))
-    ax_arena.legend(handles=handles, loc="upper right", fontsize=7, framealpha=0.85)
+    ax_arena.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, -0.13), ncol=3,
+                    fontsize=7, frameon=False)
     ax_arena.set_title(f"{world.name or world.source}: arena and paths")
     ax_arena.set_xlabel("x (m)")
     ax_arena.set_ylabel("y (m)")

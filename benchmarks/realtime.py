@@ -1,0 +1,47 @@
+"""Real-time factor of full contests: wander + odometry mapper, 900 s, 5 arenas.
+
+    python3 benchmarks/realtime.py [--seeds 0-4] [--time-limit 900]
+
+Prints each arena's figure and the median. Target: >= 100x on a 2-core machine.
+"""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import time
+
+from turtlescout.contest.runner import RunConfig, play
+from turtlescout.world.generator import generate_arena
+
+
+def seed_range(text: str) -> list[int]:
+    lo, _, hi = text.partition("-")
+    return list(range(int(lo), int(hi or lo) + 1))
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--seeds", type=seed_range, default=seed_range("0-4"))
+    parser.add_argument("--time-limit", type=float, default=900.0)
+    parser.add_argument("--controller", default="wander")
+    parser.add_argument("--mapper", default="odometry")
+    args = parser.parse_args()
+    factors = []
+    for seed in args.seeds:
+        world = generate_arena(seed)
+        t0 = time.perf_counter()
+        rec = play(RunConfig(world=world, controller=args.controller, mapper=args.mapper,
+                             time_limit_s=args.time_limit))
+        wall = time.perf_counter() - t0
+        factor = rec.sim_time_s / wall
+        factors.append(factor)
+        print(f"arena {seed}: {rec.sim_time_s:.0f} s simulated in {wall:.2f} s wall "
+              f"= {factor:.0f}x real time (coverage {100 * rec.metrics['coverage']:.1f}%)",
+              flush=True)
+    print(f"median real-time factor over {len(factors)} arenas: "
+          f"{statistics.median(factors):.0f}x ({args.controller} + {args.mapper})")
+
+
+if __name__ == "__main__":
+    main()
