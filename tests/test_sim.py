@@ -22,6 +22,7 @@ WALL_H = 0.6  # m, above the 0.28 m scan plane
 LOW_H = 0.2  # m, below the scan plane, above the 0.13 m bumper top
 WALL_T = 0.2  # m, wall thickness
 SCAN_TOL = 0.01  # m
+SENSOR_X = -0.087  # m, the depth sensor sits this far along the base's x axis (behind)
 
 
 # -- helpers ---------------------------------------------------------------------------
@@ -30,7 +31,10 @@ def box(x0: float, y0: float, x1: float, y1: float, height: float = WALL_H) -> O
     return Obstacle("box", (x0 + x1) / 2, (y0 + y1) / 2, height, x1 - x0, y1 - y0)
 
 
-def room(*extra: Obstacle, start: Pose2D = Pose2D(0.0, 0.0), half: float = 5.0) -> World:
+ORIGIN = Pose2D(0.0, 0.0)
+
+
+def room(*extra: Obstacle, start: Pose2D = ORIGIN, half: float = 5.0) -> World:
     """A square room whose inner wall faces are at x, y = +-half (10 x 10 m by default)."""
     h, t = half, WALL_T
     walls = (
@@ -45,16 +49,16 @@ def room(*extra: Obstacle, start: Pose2D = Pose2D(0.0, 0.0), half: float = 5.0) 
 def start_with_sensor_at(sensor_x: float, sensor_y: float, yaw: float) -> Pose2D:
     """The base pose that puts the depth sensor (0.087 m behind the centre) at a point."""
     return Pose2D(
-        sensor_x - tb.SCAN_OFFSET_X * math.cos(yaw),
-        sensor_y - tb.SCAN_OFFSET_X * math.sin(yaw),
+        sensor_x - SENSOR_X * math.cos(yaw),
+        sensor_y - SENSOR_X * math.sin(yaw),
         yaw,
     )
 
 
 def sensor_xy(t: TruthState) -> tuple[float, float]:
     return (
-        t.x + tb.SCAN_OFFSET_X * math.cos(t.yaw),
-        t.y + tb.SCAN_OFFSET_X * math.sin(t.yaw),
+        t.x + SENSOR_X * math.cos(t.yaw),
+        t.y + SENSOR_X * math.sin(t.yaw),
     )
 
 
@@ -142,9 +146,7 @@ def test_scan_side_beams_with_yawed_robot():
     # The centre beam meets it at 20 degrees, a left beam (+25 degrees) at 45 degrees.
     assert scan.ranges[beam_index(0.0)] == pytest.approx(d / math.cos(yaw), abs=SCAN_TOL)
     left = beam_index(math.radians(25.0))
-    assert scan.ranges[left] == pytest.approx(
-        d / math.cos(yaw + scan.angles[left]), abs=SCAN_TOL
-    )
+    assert scan.ranges[left] == pytest.approx(d / math.cos(yaw + scan.angles[left]), abs=SCAN_TOL)
     # The rightmost beam is the shortest, the leftmost the longest.
     assert np.nanargmin(scan.ranges) == square
     assert scan.ranges[0] < scan.ranges[-1]
@@ -160,8 +162,9 @@ def test_scan_near_wall_is_nan(depth: float):
     sim.advance(0.2)
     ranges, expected, _ = east_wall_ranges(sim, 5.0)
     assert np.all(np.isnan(ranges))
-    # The side beams are more than 0.45 m away yet under 0.45 m deep: NaN too.
-    assert expected[0] > tb.SCAN_RANGE_MIN or depth < 0.39
+    if depth == 0.44:
+        # The widest beams are over 0.45 m away (0.508 m) yet only 0.44 m deep: NaN too.
+        assert expected.max() > tb.SCAN_RANGE_MIN + 0.05
 
 
 def test_scan_far_limit_is_depth_not_euclidean():
@@ -262,7 +265,9 @@ def test_low_wall_presses_bumper_facing_it(yaw_deg: float, expected: Bumper):
         states = sim.bumpers()
         assert states.events == ()
         assert (states.left, states.center, states.right) == (
-            expected == Bumper.LEFT, expected == Bumper.CENTER, expected == Bumper.RIGHT
+            expected == Bumper.LEFT,
+            expected == Bumper.CENTER,
+            expected == Bumper.RIGHT,
         )
     assert sim.truth().x + tb.BASE_RADIUS < LOW_WALL_X + 0.01
 
@@ -276,6 +281,24 @@ def test_low_wall_presses_bumper_facing_it(yaw_deg: float, expected: Bumper):
     final = sim.bumpers()
     assert not final.any and final.events == ()
     assert sim.truth().x + tb.BASE_RADIUS < LOW_WALL_X - 0.1
+
+
+def test_low_wall_behind_presses_no_bumper():
+    """The Kobuki has no rear bumper: reversing into a low wall presses nothing."""
+    sim = Simulator(low_wall_world(math.pi))  # facing -x, the low wall behind
+    low_index = len(sim.world.obstacles) - 1
+    events = []
+    touched = False
+    for _ in range(80):
+        sim.command(Twist(linear_x=-0.2))
+        sim.advance(CONTROL_DT)
+        states = sim.bumpers()
+        events += states.events
+        assert not states.any
+        touched |= any(c.obstacle == low_index for c in sim.truth().contacts)
+    assert touched
+    assert events == []
+    assert sim.truth().x + tb.BASE_RADIUS == pytest.approx(LOW_WALL_X, abs=0.01)
 
 
 # -- 5. bumper sectors -----------------------------------------------------------------
@@ -382,9 +405,7 @@ def test_odometry_high_drifts_more_than_realistic(long_drift, seed: int):
 
 
 @pytest.mark.parametrize("profile", ["none", "gazebo", "realistic"])
-@pytest.mark.parametrize(
-    "twist", [Twist(0.2, 0.5), Twist(-0.15, -0.3), Twist(0.0, 1.0)], ids=str
-)
+@pytest.mark.parametrize("twist", [Twist(0.2, 0.5), Twist(-0.15, -0.3), Twist(0.0, 1.0)], ids=str)
 def test_odometry_velocity_matches_command(profile: str, twist: Twist):
     sim = Simulator(room(start=Pose2D(0.0, 0.0, 0.5)), SimConfig(odometry_noise=profile, seed=3))
     drive(sim, twist, 1.0)  # reach steady state
@@ -442,13 +463,22 @@ def test_base_stops_without_commands():
 
 # -- 8. determinism --------------------------------------------------------------------
 def test_same_seed_same_truth_trajectory():
-    def trajectory(seed: int) -> np.ndarray:
+    def run(seed: int) -> tuple[np.ndarray, np.ndarray]:
         config = SimConfig(odometry_noise="realistic", scan_noise_std=0.01, seed=seed)
         sim = Simulator(room(start=Pose2D(3.5, 0.0, 0.3), half=5.0), config)
-        # Curves that run into the east wall: contacts make divergence show quickly.
-        samples = drive(sim, lambda t: Twist(0.25, 0.8 * math.sin(t)), 15.0)
-        assert any(s.contacts for s in samples)
-        truth = np.array([(s.time, s.x, s.y, s.yaw, s.v_forward, s.omega) for s in samples])
-        return np.concatenate([truth.ravel(), np.nan_to_num(sim.scan().ranges, nan=-1.0)])
+        truth, scans = [], []
+        # Curves that run into the east wall (contacts make any divergence grow), then
+        # back away from it; a noisy scan every second.
+        for k in range(18):
+            twist = (lambda t: Twist(0.25, 0.8 * math.sin(t))) if k < 15 else Twist(-0.2, 0.5)
+            truth += drive(sim, twist, 1.0)
+            scans.append(np.nan_to_num(sim.scan().ranges, nan=-1.0))
+        assert any(s.contacts for s in truth)
+        rows = np.array([(s.time, s.x, s.y, s.yaw, s.v_forward, s.omega) for s in truth])
+        return rows, np.array(scans)
 
-    assert np.array_equal(trajectory(11), trajectory(11))
+    truth_a, scans_a = run(11)
+    truth_b, scans_b = run(11)
+    assert np.array_equal(truth_a, truth_b)
+    assert np.array_equal(scans_a, scans_b)
+    assert (scans_a > 0).sum() > 5000  # the scans did see walls

@@ -1,200 +1,36 @@
-"""The ``turtlescout`` command line."""
+"""The ``turtlescout`` command line: dispatches to :mod:`turtlescout.commands`."""
 
 from __future__ import annotations
 
 import argparse
-import json
-import math
+import importlib
 import sys
-import time
-from pathlib import Path
 
-from turtlescout import turtlebot2 as tb
+from turtlescout.commands import COMMANDS
+from turtlescout.commands.common import EXIT_BAD_INPUT, EXIT_INTERRUPTED
 from turtlescout.errors import InputError
-
-EXIT_BAD_INPUT = 2
-EXIT_INTERRUPTED = 130
-
-
-def _non_negative_int(text: str) -> int:
-    value = int(text)
-    if value < 0:
-        raise argparse.ArgumentTypeError("must be >= 0")
-    return value
-
-
-def _positive_float(text: str) -> float:
-    value = float(text)
-    if not math.isfinite(value) or value <= 0:
-        raise argparse.ArgumentTypeError("must be a positive number")
-    return value
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from turtlescout.robot.controllers.base import DEFAULT_CONTROLLER
-    from turtlescout.sim.odometry import NOISE_PROFILES
-
     parser = argparse.ArgumentParser(
         prog="turtlescout", description="A TurtleBot 2 exploration contest in a box."
     )
     sub = parser.add_subparsers(dest="command", required=True)
-
-    run = sub.add_parser("run", help="play one contest and write its report")
-    where = run.add_mutually_exclusive_group()
-    where.add_argument("--world", type=Path, help="a turtlescout-world/1 YAML file")
-    where.add_argument("--arena-seed", type=_non_negative_int, default=None,
-                       help="a generated arena (default 0)")
-    run.add_argument("--controller", default=DEFAULT_CONTROLLER,
-                     help=f"built-in name or module:Class (default {DEFAULT_CONTROLLER})")
-    run.add_argument("--mapper", default="odometry", help="mapper (default odometry)")
-    run.add_argument("--odometry-noise", default="gazebo", choices=list(NOISE_PROFILES),
-                     help="odometry noise profile (default gazebo)")
-    run.add_argument("--scan-noise", type=float, default=0.0, metavar="STD",
-                     help="Gaussian range noise of the scan, m (default 0)")
-    run.add_argument("--seed", type=_non_negative_int, default=0, help="run seed (default 0)")
-    run.add_argument("--time-limit", type=_positive_float, default=tb.TIME_LIMIT_S, metavar="S",
-                     help=f"contest length in sim seconds (default {tb.TIME_LIMIT_S:.0f})")
-    run.add_argument("--out", type=Path, default=None,
-                     help="output folder (default runs/<timestamp>/)")
-    run.add_argument("--json", action="store_true", help="print metrics.json as the last line")
-    run.add_argument("--quiet", action="store_true", help="no progress bar")
-
-    arena = sub.add_parser("arena", help="generate or draw arenas")
-    arena_sub = arena.add_subparsers(dest="arena_command", required=True)
-    gen = arena_sub.add_parser("generate", help="write a random contest arena")
-    gen.add_argument("--seed", type=_non_negative_int, required=True)
-    gen.add_argument("--out", type=Path, required=True, help="world file to write (.yaml)")
-    show = arena_sub.add_parser("show", help="draw an arena to a PNG")
-    show.add_argument("file", type=Path)
-    show.add_argument("--out", type=Path, required=True, help="PNG to write")
+    for name in COMMANDS:
+        importlib.import_module(name).register(sub)
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
-        if args.command == "run":
-            return cmd_run(args)
-        if args.arena_command == "generate":
-            return cmd_arena_generate(args)
-        return cmd_arena_show(args)
+        return args.func(args)
     except InputError as exc:
         print(f"turtlescout: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
     except KeyboardInterrupt:
         print("turtlescout: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED
-
-
-def cmd_arena_generate(args) -> int:
-    from turtlescout.world.files import save_world
-    from turtlescout.world.generator import generate_arena
-
-    world = generate_arena(args.seed)
-    save_world(world, args.out)
-    n_low = sum(not ob.visible for ob in world.obstacles)
-    print(f"wrote {args.out}: {len(world.obstacles)} obstacles ({n_low} low), "
-          f"start ({world.start.x:.2f}, {world.start.y:.2f})")
-    return 0
-
-
-def cmd_arena_show(args) -> int:
-    from turtlescout.outputs.figures import save_arena_png
-    from turtlescout.world.files import load_world
-
-    save_arena_png(load_world(args.file), args.out)
-    print(f"wrote {args.out}")
-    return 0
-
-
-def _load_run_world(args):
-    if args.world is not None:
-        from turtlescout.world.files import load_world
-
-        return load_world(args.world)
-    from turtlescout.world.generator import generate_arena
-
-    return generate_arena(0 if args.arena_seed is None else args.arena_seed)
-
-
-def cmd_run(args) -> int:
-    from turtlescout.contest.runner import RunConfig, play, write_outputs
-    from turtlescout.robot.controllers.base import load_controller
-    from turtlescout.robot.mapping.base import make_mapper
-
-    world = _load_run_world(args)
-    if not (math.isfinite(args.scan_noise) and args.scan_noise >= 0):
-        raise InputError("--scan-noise: must be a number >= 0")
-    load_controller(args.controller)  # fail fast, before any work, on a bad name
-    make_mapper(args.mapper)
-    out = args.out or Path("runs") / time.strftime("%Y%m%d-%H%M%S")
-    config = RunConfig(
-        world=world, controller=args.controller, mapper=args.mapper,
-        odometry_noise=args.odometry_noise, seed=args.seed, time_limit_s=args.time_limit,
-        scan_noise_std=args.scan_noise,
-    )
-    bar = None if args.quiet else _progress_bar(args.time_limit)
-    try:
-        rec = play(config, progress=bar.update if bar else None)
-    finally:
-        if bar:
-            bar.close()
-    try:
-        write_outputs(rec, out)
-    except KeyboardInterrupt:
-        write_outputs(rec, out)
-    m = rec.metrics
-    _print_summary(m, out)
-    if args.json:
-        print(json.dumps(m))
-    if rec.status == "controller-error":
-        print(f"turtlescout: error: controller {args.controller}: {rec.error} "
-              f"(traceback in {out / 'traceback.txt'})", file=sys.stderr)
-        return EXIT_BAD_INPUT
-    if rec.status == "interrupted":
-        return EXIT_INTERRUPTED
-    if rec.status == "crashed":
-        print(f"turtlescout: internal error: {rec.error} (see {out / 'traceback.txt'})",
-              file=sys.stderr)
-        return 1
-    return 0
-
-
-def _fmt_time(v) -> str:
-    return "—" if v is None else f"{v:.0f} s"
-
-
-def _print_summary(m: dict, out: Path) -> None:
-    acc = m.get("map_accuracy")
-    print(f"{m['status']}: {m['controller']} on {m['world']} ({m['mapper']} mapper, "
-          f"{m['odometry_noise']} odometry, seed {m['seed']})")
-    print(f"coverage {100 * m['coverage']:.1f}% of {m['explorable_m2']:.1f} m² explorable, "
-          f"map accuracy {'n/a' if acc is None else f'{acc:.3f}'}")
-    print(f"T90 {_fmt_time(m['t90_s'])}, T95 {_fmt_time(m['t95_s'])}, "
-          f"T99 {_fmt_time(m['t99_s'])}, path {m['path_length_m']:.1f} m")
-    print(f"speed violations {m['speed_violation_s']:.1f} s, collisions "
-          f"{m['visible_collisions']}, low-wall bumps {m['invisible_bumps']}, "
-          f"{m['sim_time_s']:.0f} s simulated at {m['realtime_factor']:.0f}x real time")
-    print(f"report: {out / 'report.png'}")
-
-
-class _progress_bar:
-    """A tqdm bar over simulated seconds with coverage and real-time factor."""
-
-    def __init__(self, total_s: float):
-        from tqdm import tqdm
-
-        fmt = "{l_bar}{bar}| {n:.0f}/{total:.0f} sim s [{elapsed}<{remaining}{postfix}]"
-        self._bar = tqdm(total=round(total_s), unit="sim s", file=sys.stderr, bar_format=fmt)
-        self._done = 0.0
-
-    def update(self, sim_time: float, coverage: float, rtf: float) -> None:
-        self._bar.update(sim_time - self._done)
-        self._done = sim_time
-        self._bar.set_postfix_str(f"coverage {100 * coverage:.1f}%, {rtf:.0f}x", refresh=False)
-
-    def close(self) -> None:
-        self._bar.close()
 
 
 if __name__ == "__main__":

@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from turtlescout import turtlebot2 as tb
+from turtlescout.contest.observers import ObserverGroup, RunObserver, StepFrame, controller_status
 from turtlescout.contest.referee import Referee, RefereeConfig
 from turtlescout.contest.scoring import Scorer, first_time_reaching
 from turtlescout.msgs import OccupancyGrid, Twist
@@ -77,12 +78,15 @@ def to_world(world: World, x: float, y: float, yaw: float) -> tuple[float, float
     return s.x + c * x - sn * y, s.y + sn * x + c * y, wyaw
 
 
-def play(config: RunConfig, progress=None) -> RunRecord:
+def play(
+    config: RunConfig, progress=None, observers: list[RunObserver] | None = None
+) -> RunRecord:
     """Run one contest and return its record (never raises for controller faults).
 
     ``progress`` is called as ``progress(sim_time, coverage, realtime_factor)`` about
-    once per simulated second. ``KeyboardInterrupt`` ends the run with status
-    ``interrupted``; the record is still complete up to that point.
+    once per simulated second; ``observers`` see every control step. A
+    ``KeyboardInterrupt`` ends the run with status ``interrupted``; the record is
+    still complete up to that point.
     """
     start_wall = time.perf_counter()
     rec = RunRecord(config)
@@ -97,10 +101,11 @@ def play(config: RunConfig, progress=None) -> RunRecord:
     mapper = make_mapper(config.mapper, seed=config.seed)
     controller = load_controller(config.controller)
     info = ControllerInfo(config.seed, config.time_limit_s, CONTROL_PERIOD_S)
-    stack: RobotStack | None = None
+    watchers = ObserverGroup(observers)
     try:
+        watchers.on_start(config)
         stack = RobotStack(controller, mapper, info)
-        _loop(sim, stack, rec, progress, start_wall)
+        _loop(sim, stack, rec, progress, watchers, start_wall)
         rec.status = "completed"
     except ControllerError as exc:
         rec.status, rec.error, rec.traceback = "controller-error", str(exc), traceback.format_exc()
@@ -117,6 +122,8 @@ def play(config: RunConfig, progress=None) -> RunRecord:
         rec.wall_time_s = time.perf_counter() - start_wall
         rec.final_map = mapper.grid()
         rec.metrics = compute_metrics(rec)
+        with _ignore_interrupt():
+            watchers.on_end(rec)
     return rec
 
 
@@ -128,7 +135,14 @@ class _ignore_interrupt:
         return exc_type is KeyboardInterrupt
 
 
-def _loop(sim: Simulator, stack: RobotStack, rec: RunRecord, progress, start_wall: float) -> None:
+def _loop(
+    sim: Simulator,
+    stack: RobotStack,
+    rec: RunRecord,
+    progress,
+    watchers: ObserverGroup,
+    start_wall: float,
+) -> None:
     cfg = rec.config
     world = cfg.world
     limit = cfg.time_limit_s
@@ -147,13 +161,19 @@ def _loop(sim: Simulator, stack: RobotStack, rec: RunRecord, progress, start_wal
             (now, truth.x, truth.y, truth.yaw, *to_world(world, odom.x, odom.y, odom.yaw), *est,
              cmd.linear_x, cmd.angular_z)
         )
+        coverage = None
         if now >= next_coverage - 1e-9:
+            coverage = rec.scorer.coverage(result.observation.map)
             rec.coverage_t.append(now)
-            rec.coverage.append(rec.scorer.coverage(result.observation.map))
+            rec.coverage.append(coverage)
             next_coverage += COVERAGE_PERIOD_S
             if progress is not None:
                 wall = time.perf_counter() - start_wall
-                progress(now, rec.coverage[-1], now / wall if wall > 0 else 0.0)
+                progress(now, coverage, now / wall if wall > 0 else 0.0)
+        watchers.on_step(
+            StepFrame(now, truth, result.observation, cmd, controller_status(stack.controller),
+                      coverage)
+        )
         rec.referee.observe(sim.advance(CONTROL_PERIOD_S))
     # Time is up: the robot is commanded to zero; the referee sees whether it still moves.
     rec.sim_time_s = sim.time

@@ -1,0 +1,137 @@
+"""``turtlescout run``: play one contest and write its report."""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+import time
+from pathlib import Path
+
+from turtlescout import turtlebot2 as tb
+from turtlescout.commands.common import (
+    EXIT_BAD_INPUT,
+    EXIT_INTERRUPTED,
+    non_negative_int,
+    positive_float,
+)
+from turtlescout.errors import InputError
+
+
+def register(sub) -> None:
+    from turtlescout.robot.controllers.base import DEFAULT_CONTROLLER
+    from turtlescout.sim.odometry import NOISE_PROFILES
+
+    run = sub.add_parser("run", help="play one contest and write its report")
+    where = run.add_mutually_exclusive_group()
+    where.add_argument("--world", type=Path, help="a turtlescout-world/1 YAML file")
+    where.add_argument("--arena-seed", type=non_negative_int, default=None,
+                       help="a generated arena (default 0)")
+    run.add_argument("--controller", default=DEFAULT_CONTROLLER,
+                     help=f"built-in name or module:Class (default {DEFAULT_CONTROLLER})")
+    run.add_argument("--mapper", default="odometry", help="mapper (default odometry)")
+    run.add_argument("--odometry-noise", default="gazebo", choices=list(NOISE_PROFILES),
+                     help="odometry noise profile (default gazebo)")
+    run.add_argument("--scan-noise", type=float, default=0.0, metavar="STD",
+                     help="Gaussian range noise of the scan, m (default 0)")
+    run.add_argument("--seed", type=non_negative_int, default=0, help="run seed (default 0)")
+    run.add_argument("--time-limit", type=positive_float, default=tb.TIME_LIMIT_S, metavar="S",
+                     help=f"contest length in sim seconds (default {tb.TIME_LIMIT_S:.0f})")
+    run.add_argument("--out", type=Path, default=None,
+                     help="output folder (default runs/<timestamp>/)")
+    run.add_argument("--json", action="store_true", help="print metrics.json as the last line")
+    run.add_argument("--quiet", action="store_true", help="no progress bar")
+    run.set_defaults(func=cmd_run)
+
+
+def _load_run_world(args):
+    if args.world is not None:
+        from turtlescout.world.files import load_world
+
+        return load_world(args.world)
+    from turtlescout.world.generator import generate_arena
+
+    return generate_arena(0 if args.arena_seed is None else args.arena_seed)
+
+
+def cmd_run(args) -> int:
+    from turtlescout.contest.runner import RunConfig, play, write_outputs
+    from turtlescout.robot.controllers.base import load_controller
+    from turtlescout.robot.mapping.base import make_mapper
+
+    world = _load_run_world(args)
+    if not (math.isfinite(args.scan_noise) and args.scan_noise >= 0):
+        raise InputError("--scan-noise: must be a number >= 0")
+    load_controller(args.controller)  # fail fast, before any work, on a bad name
+    make_mapper(args.mapper)
+    out = args.out or Path("runs") / time.strftime("%Y%m%d-%H%M%S")
+    config = RunConfig(
+        world=world, controller=args.controller, mapper=args.mapper,
+        odometry_noise=args.odometry_noise, seed=args.seed, time_limit_s=args.time_limit,
+        scan_noise_std=args.scan_noise,
+    )
+    bar = None if args.quiet else _progress_bar(args.time_limit)
+    rec = None
+    try:
+        rec = play(config, progress=bar.update if bar else None)
+    finally:
+        if bar:
+            bar.close(rec.sim_time_s if rec else None)
+    try:
+        write_outputs(rec, out)
+    except KeyboardInterrupt:
+        write_outputs(rec, out)
+    m = rec.metrics
+    _print_summary(m, out)
+    if args.json:
+        print(json.dumps(m))
+    if rec.status == "controller-error":
+        print(f"turtlescout: error: controller {args.controller}: {rec.error} "
+              f"(traceback in {out / 'traceback.txt'})", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    if rec.status == "interrupted":
+        return EXIT_INTERRUPTED
+    if rec.status == "crashed":
+        print(f"turtlescout: internal error: {rec.error} (see {out / 'traceback.txt'})",
+              file=sys.stderr)
+        return 1
+    return 0
+
+
+def _fmt_time(v) -> str:
+    return "—" if v is None else f"{v:.0f} s"
+
+
+def _print_summary(m: dict, out: Path) -> None:
+    acc = m.get("map_accuracy")
+    print(f"{m['status']}: {m['controller']} on {m['world']} ({m['mapper']} mapper, "
+          f"{m['odometry_noise']} odometry, seed {m['seed']})")
+    print(f"coverage {100 * m['coverage']:.1f}% of {m['explorable_m2']:.1f} m² explorable, "
+          f"map accuracy {'n/a' if acc is None else f'{acc:.3f}'}")
+    print(f"T90 {_fmt_time(m['t90_s'])}, T95 {_fmt_time(m['t95_s'])}, "
+          f"T99 {_fmt_time(m['t99_s'])}, path {m['path_length_m']:.1f} m")
+    print(f"speed violations {m['speed_violation_s']:.1f} s, collisions "
+          f"{m['visible_collisions']}, low-wall bumps {m['invisible_bumps']}, "
+          f"{m['sim_time_s']:.0f} s simulated at {m['realtime_factor']:.0f}x real time")
+    print(f"report: {out / 'report.png'}")
+
+
+class _progress_bar:
+    """A tqdm bar over simulated seconds with coverage and real-time factor."""
+
+    def __init__(self, total_s: float):
+        from tqdm import tqdm
+
+        fmt = "{l_bar}{bar}| {n:.0f}/{total:.0f} sim s [{elapsed}<{remaining}{postfix}]"
+        self._bar = tqdm(total=round(total_s), unit="sim s", file=sys.stderr, bar_format=fmt)
+        self._done = 0.0
+
+    def update(self, sim_time: float, coverage: float, rtf: float) -> None:
+        self._bar.update(sim_time - self._done)
+        self._done = sim_time
+        self._bar.set_postfix_str(f"coverage {100 * coverage:.1f}%, {rtf:.0f}x", refresh=False)
+
+    def close(self, sim_time: float | None = None) -> None:
+        if sim_time is not None:
+            self._bar.update(sim_time - self._done)
+        self._bar.close()
