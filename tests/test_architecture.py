@@ -22,7 +22,7 @@ def _imports(path: Path) -> set[str]:
 
 
 def _robot_modules() -> list[Path]:
-    return sorted((PACKAGE / "robot").rglob("*.py")) + [PACKAGE / "msgs.py"]
+    return [*sorted((PACKAGE / "robot").rglob("*.py")), PACKAGE / "msgs.py"]
 
 
 def test_robot_stack_source_never_imports_simulator_or_ground_truth():

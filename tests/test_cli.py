@@ -1,5 +1,6 @@
 """`turtlescout run` and `turtlescout arena`: outputs, errors and exit codes."""
 
+import itertools
 import json
 import os
 import signal
@@ -32,7 +33,7 @@ def assert_all_outputs(out: Path) -> dict:
     for name in OUTPUTS:
         assert (out / name).stat().st_size > 0, name
     metrics = json.loads((out / "metrics.json").read_text())
-    assert METRIC_KEYS <= metrics.keys()
+    assert metrics.keys() >= METRIC_KEYS
     return metrics
 
 
@@ -50,7 +51,7 @@ def test_run_writes_every_output_and_json_last_line(tmp_path, capsys):
     assert 0.0 < metrics["coverage"] <= 1.0
     assert metrics["explorable_m2"] > 10.0
     curve = metrics["coverage_curve"]
-    assert len(curve) >= 20 and all(b[0] - a[0] <= 1.0 + 1e-6 for a, b in zip(curve, curve[1:]))
+    assert len(curve) >= 20 and all(b[0] - a[0] <= 1.0 + 1e-6 for a, b in itertools.pairwise(curve))
     grid = read_ros_map(out / "map.yaml")
     assert grid.resolution == pytest.approx(0.05)
     assert set(grid.data.ravel().tolist()) <= {-1, 0, 100}
@@ -153,7 +154,7 @@ def test_bad_input_prints_no_traceback(tmp_path):
     bad = tmp_path / "arena.yaml"
     bad.write_text("format: turtlescout-world/1\nstart: {x: 0}\nobstacles: []\n")
     proc = _cli("run", "--world", str(bad))
-    out, err = proc.communicate(timeout=120)
+    _, err = proc.communicate(timeout=120)
     assert proc.returncode == 2
     assert "Traceback" not in err
     assert err.strip() == f"turtlescout: error: {bad}: start.y: missing"

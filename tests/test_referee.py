@@ -13,7 +13,10 @@ from turtlescout.world.model import Obstacle, Pose2D, World
 DT = 0.05
 
 
-def room(*extra: Obstacle, start=Pose2D(0.0, 0.0, 0.0)) -> World:
+ORIGIN = Pose2D(0.0, 0.0, 0.0)
+
+
+def room(*extra: Obstacle, start: Pose2D = ORIGIN) -> World:
     walls = (
         Obstacle("box", 0.0, 3.0, 0.6, size_x=6.3, size_y=0.15),
         Obstacle("box", 0.0, -3.0, 0.6, size_x=6.3, size_y=0.15),

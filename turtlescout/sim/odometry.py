@@ -23,7 +23,10 @@ class OdometryNoise:
     ----------
     translation : "truth" or "encoders".
     yaw : "truth", "gyro" (true yaw plus a tiny random-walk drift) or "encoders".
-    wheel_scale_std : per-run relative error of each wheel's radius (a systematic drift).
+    radius_error : relative error of the assumed wheel radius, both wheels alike
+        (sign drawn per run): distances come out this much too long or short.
+    wheel_mismatch : relative radius difference between the wheels (sign drawn per
+        run): a steady turn the robot does not know about.
     slip_std : relative noise on each wheel's increment, redrawn every physics chunk.
     gyro_drift_std : random-walk gyro drift, rad per sqrt(s).
     """
@@ -31,7 +34,8 @@ class OdometryNoise:
     name: str
     translation: str
     yaw: str
-    wheel_scale_std: float = 0.0
+    radius_error: float = 0.0
+    wheel_mismatch: float = 0.0
     slip_std: float = 0.0
     gyro_drift_std: float = 0.0
 
@@ -40,10 +44,12 @@ NOISE_PROFILES: dict[str, OdometryNoise] = {
     "none": OdometryNoise("none", translation="truth", yaw="truth"),
     "gazebo": OdometryNoise("gazebo", translation="encoders", yaw="gyro", gyro_drift_std=2e-5),
     "realistic": OdometryNoise(
-        "realistic", translation="encoders", yaw="encoders", wheel_scale_std=0.003, slip_std=0.12
+        "realistic", translation="encoders", yaw="encoders",
+        radius_error=0.01, wheel_mismatch=0.002, slip_std=0.05,
     ),
     "high": OdometryNoise(
-        "high", translation="encoders", yaw="encoders", wheel_scale_std=0.01, slip_std=0.3
+        "high", translation="encoders", yaw="encoders",
+        radius_error=0.02, wheel_mismatch=0.006, slip_std=0.15,
     ),
 }
 
@@ -67,7 +73,10 @@ class OdometryModel:
     def __init__(self, profile: OdometryNoise, rng: np.random.Generator):
         self.profile = profile
         self.rng = rng
-        self.scale = 1.0 + rng.normal(0.0, profile.wheel_scale_std, size=2)
+        common, diff = np.where(rng.random(2) < 0.5, -1.0, 1.0)
+        common *= profile.radius_error
+        diff *= 0.5 * profile.wheel_mismatch
+        self.scale = np.array([1.0 + common - diff, 1.0 + common + diff])  # left, right
         self.x = self.y = self.yaw = 0.0
         self.gyro_bias = 0.0
         self.linear_x = self.angular_z = 0.0
@@ -88,7 +97,8 @@ class OdometryModel:
         p = self.profile
         if p.translation == "truth":
             x, y, yaw = true_rel
-            dist = math.hypot(x - self.x, y - self.y)
+            mid = self.yaw + 0.5 * wrap_angle(yaw - self.yaw)
+            dist = (x - self.x) * math.cos(mid) + (y - self.y) * math.sin(mid)
             self.linear_x = dist / dt if dt > 0 else 0.0
             self.angular_z = wrap_angle(yaw - self.yaw) / dt if dt > 0 else 0.0
             self.x, self.y, self.yaw = x, y, yaw
