@@ -56,6 +56,7 @@ def build_mjcf(world: World) -> str:
     robot_geom = f'group="{ROBOT_GROUP}"'
     obstacles = "\n    ".join(_obstacle_geoms(world))
     return f"""<mujoco model="turtlescout">
+  <compiler angle="radian"/>
   <option timestep="{TIMESTEP}" integrator="implicitfast" cone="pyramidal"/>
   <default>
     <geom condim="3" friction="{WHEEL_FRICTION} 0.005 0.0001" solref="0.004 1"/>
