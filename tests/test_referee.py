@@ -119,7 +119,7 @@ def test_runner_stops_the_robot_at_the_time_limit(monkeypatch):
     import turtlescout.contest.runner as runner
 
     monkeypatch.setattr(runner, "load_controller", lambda spec: FullSpeed())
-    rec = play(RunConfig(world=room(start=Pose2D(-2.5, 0.0, 0.0)), time_limit_s=6.0))
+    rec = play(RunConfig(world=room(start=Pose2D(-2.0, 0.0, 0.0)), time_limit_s=6.0))
     m = rec.metrics
     assert m["status"] == "completed"
     assert m["sim_time_s"] == pytest.approx(6.0)

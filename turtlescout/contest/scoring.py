@@ -201,11 +201,12 @@ def first_time_reaching(
     Returns
     -------
     float or None
-        The first sample time with coverage ``>= level``, or None if never reached.
+        The first sample time with coverage ``>= level`` (to the millisecond), or
+        None if never reached.
     """
     t = np.asarray(curve_t, dtype=float)
     c = np.asarray(curve_c, dtype=float)
     if t.shape != c.shape:
         raise ValueError(f"curve_t and curve_c differ in shape: {t.shape} vs {c.shape}")
     hits = np.flatnonzero(c >= level)
-    return float(t[hits[0]]) if hits.size else None
+    return round(float(t[hits[0]]), 3) if hits.size else None

@@ -12,6 +12,7 @@ from dataclasses import dataclass
 from turtlescout.msgs import BumperStates, LaserScan, Observation, Odometry, Twist
 from turtlescout.robot.controllers.base import Controller, ControllerInfo
 from turtlescout.robot.mapping.base import Mapper
+from turtlescout.robot.safety.governor import GovernorConfig, SpeedGovernor
 
 
 class ControllerError(Exception):
@@ -20,17 +21,31 @@ class ControllerError(Exception):
 
 @dataclass
 class StepResult:
-    command: Twist
+    command: Twist  # what goes to the base, after the governor
+    requested: Twist  # what the controller asked for
     observation: Observation
 
 
 class RobotStack:
-    """Mapper + controller, stepped at the control rate."""
+    """Mapper + controller + speed governor, stepped at the control rate.
 
-    def __init__(self, controller: Controller, mapper: Mapper, info: ControllerInfo):
+    ``governor=None`` builds the default governor for ``info.time_limit_s``;
+    pass ``governor=False`` to drive without one.
+    """
+
+    def __init__(
+        self,
+        controller: Controller,
+        mapper: Mapper,
+        info: ControllerInfo,
+        governor: SpeedGovernor | bool | None = None,
+    ):
         self.controller = controller
         self.mapper = mapper
         self.info = info
+        if governor is None or governor is True:
+            governor = SpeedGovernor(GovernorConfig(time_limit_s=info.time_limit_s))
+        self.governor: SpeedGovernor | None = governor or None
         try:
             controller.reset(info)
         except Exception as exc:
@@ -56,4 +71,5 @@ class RobotStack:
             raise ControllerError(f"step() returned {type(cmd).__name__}, expected Twist")
         if not (math.isfinite(cmd.linear_x) and math.isfinite(cmd.angular_z)):
             raise ControllerError(f"step() returned a non-finite command {cmd}")
-        return StepResult(cmd, obs)
+        safe = self.governor.filter(cmd, obs) if self.governor else cmd
+        return StepResult(safe, cmd, obs)

@@ -22,13 +22,13 @@ class OdometryNoise:
     Attributes
     ----------
     translation : "truth" or "encoders".
-    yaw : "truth", "gyro" (true yaw plus a tiny random-walk drift) or "encoders".
+    yaw : "truth", "gyro" (the true yaw rate plus a little white noise) or "encoders".
     radius_error : relative error of the assumed wheel radius, both wheels alike
         (sign drawn per run): distances come out this much too long or short.
     wheel_mismatch : relative radius difference between the wheels (sign drawn per
         run): a steady turn the robot does not know about.
     slip_std : relative noise on each wheel's increment, redrawn every physics chunk.
-    gyro_drift_std : random-walk gyro drift, rad per sqrt(s).
+    gyro_noise_std : white noise on the gyro's rate, rad/s per 50 ms sample.
     """
 
     name: str
@@ -37,12 +37,12 @@ class OdometryNoise:
     radius_error: float = 0.0
     wheel_mismatch: float = 0.0
     slip_std: float = 0.0
-    gyro_drift_std: float = 0.0
+    gyro_noise_std: float = 0.0
 
 
 NOISE_PROFILES: dict[str, OdometryNoise] = {
     "none": OdometryNoise("none", translation="truth", yaw="truth"),
-    "gazebo": OdometryNoise("gazebo", translation="encoders", yaw="gyro", gyro_drift_std=2e-5),
+    "gazebo": OdometryNoise("gazebo", translation="encoders", yaw="gyro", gyro_noise_std=1e-3),
     "realistic": OdometryNoise(
         "realistic", translation="encoders", yaw="encoders",
         radius_error=0.01, wheel_mismatch=0.002, slip_std=0.05,
@@ -78,7 +78,6 @@ class OdometryModel:
         diff *= 0.5 * profile.wheel_mismatch
         self.scale = np.array([1.0 + common - diff, 1.0 + common + diff])  # left, right
         self.x = self.y = self.yaw = 0.0
-        self.gyro_bias = 0.0
         self.linear_x = self.angular_z = 0.0
 
     def update(
@@ -110,9 +109,9 @@ class OdometryModel:
         if p.yaw == "encoders":
             dyaw = (wheels[1] - wheels[0]) / tb.WHEEL_SEPARATION
         else:
-            if p.gyro_drift_std > 0.0 and dt > 0:
-                self.gyro_bias += self.rng.normal(0.0, p.gyro_drift_std * math.sqrt(dt))
-            dyaw = true_dyaw + self.gyro_bias * dt
+            dyaw = true_dyaw
+            if p.gyro_noise_std > 0.0:
+                dyaw += self.rng.normal(0.0, p.gyro_noise_std) * dt
         mid = self.yaw + 0.5 * dyaw
         self.x += dist * math.cos(mid)
         self.y += dist * math.sin(mid)

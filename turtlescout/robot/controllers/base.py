@@ -36,6 +36,7 @@ class Controller(Protocol):
 # Built-in controllers: name -> "module:Class" (imported only when chosen).
 CONTROLLERS = {
     "wander": "turtlescout.robot.controllers.wander:Wander",
+    "team7": "turtlescout.robot.controllers.team7:Team7",
 }
 DEFAULT_CONTROLLER = "wander"
 
