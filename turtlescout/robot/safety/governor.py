@@ -5,9 +5,9 @@ It keeps the contest's speed rules using only the robot's own data:
 * linear speed at most ``max_speed`` (0.25 m/s);
 * at most ``near_speed`` (0.1 m/s) while anything is within ``near_clearance``
   (0.3 m) plus ``margin`` of the body edge. "Anything" is what the scan shows now,
-  occupied cells of the robot's map around its estimated pose (the 60° scan cannot
-  see sideways), and the places where a bumper was pressed (low walls the scan never
-  sees);
+  occupied or still unknown cells of the robot's map around its estimated pose (the
+  60° scan cannot see sideways: what it has not seen yet may be an obstacle), and the
+  places where a bumper was pressed (low walls the scan never sees);
 * zero from the time limit on.
 
 The margin covers braking, the referee's 0.25 s speed smoothing and small pose errors.
@@ -76,8 +76,11 @@ class SpeedGovernor:
         if obs.scan is not None and scan_clearance(obs.scan) < d:
             return True, "scan"
         pose = _pose(obs)
-        if obs.map is not None and map_clearance(obs.map, *pose[:2], d) < d:
-            return True, "map"
+        if obs.map is not None:
+            if map_clearance(obs.map, *pose[:2], d) < d:
+                return True, "map"
+            if map_clearance(obs.map, *pose[:2], d, OccupancyGrid.UNKNOWN) < d:
+                return True, "unknown"
         if self.bumps:
             pts = np.asarray(self.bumps)
             if (np.hypot(pts[:, 0] - pose[0], pts[:, 1] - pose[1]) - tb.BASE_RADIUS).min() < d:
@@ -130,8 +133,11 @@ def scan_clearance(scan) -> float:
     return float(np.hypot(px, py).min() - tb.BASE_RADIUS)
 
 
-def map_clearance(grid: OccupancyGrid, x: float, y: float, within: float) -> float:
-    """Body-edge clearance of the nearest occupied map cell, searched up to ``within``."""
+def map_clearance(
+    grid: OccupancyGrid, x: float, y: float, within: float, value: int = OccupancyGrid.OCCUPIED
+) -> float:
+    """Body-edge clearance of the nearest map cell holding ``value`` (occupied by
+    default), searched up to ``within``; inf when there is none."""
     res = grid.resolution
     reach = tb.BASE_RADIUS + within + res
     i0, j0 = grid.cell_of(x - reach, y - reach)
@@ -141,7 +147,7 @@ def map_clearance(grid: OccupancyGrid, x: float, y: float, within: float) -> flo
     if i0 >= i1 or j0 >= j1:
         return math.inf
     window = grid.data[i0:i1, j0:j1]
-    rows, cols = np.nonzero(window == OccupancyGrid.OCCUPIED)
+    rows, cols = np.nonzero(window == value)
     if len(rows) == 0:
         return math.inf
     cx = grid.origin_x + (j0 + cols + 0.5) * res
