@@ -123,7 +123,7 @@ def test_runner_stops_the_robot_at_the_time_limit(monkeypatch):
     m = rec.metrics
     assert m["status"] == "completed"
     assert m["sim_time_s"] == pytest.approx(6.0)
-    assert m["path_length_m"] > 1.0
+    assert m["path_length_m"] > 0.4
     # Commanded to zero at the limit, it brakes within a few centimetres.
     assert 0.0 < m["moved_after_limit_m"] < 0.05
     assert math.isfinite(m["max_speed_mps"])

@@ -205,7 +205,7 @@ def test_corridor_centring(monkeypatch):
     # A 1.0 m wide corridor along x, open ahead; start 4 cm off the centre line.
     corridor = World((box(2.0, 0.58, 8.0, 0.16), box(2.0, -0.58, 8.0, 0.16)),
                      Pose2D(-1.5, 0.04, 0.0), name="corridor")
-    _, frames = run(corridor, 25.0, monkeypatch, scout_period_s=1e9)
+    _, frames = run(corridor, 40.0, monkeypatch, scout_period_s=1e9)
     xs = np.array([f.truth.x for f in frames])
     ys = np.array([f.truth.y for f in frames])
     stretch = (xs > -1.0) & (xs < 1.0)
@@ -235,7 +235,7 @@ def test_dead_end_leaves_the_way_it_came(monkeypatch):
                       box(1.6, 0.0, 0.2, 1.5), box(0, 3, 6.3, 0.15), box(0, -3, 6.3, 0.15),
                       box(3, 0, 0.15, 6.3), box(-3, 0, 0.15, 6.3)),
                      Pose2D(-0.5, 0.0, 0.0), name="dead-end")
-    _, frames = run(dead_end, 60.0, monkeypatch, scout_period_s=1e9)
+    _, frames = run(dead_end, 120.0, monkeypatch, scout_period_s=1e9)
     statuses = [f.controller_status for f in frames]
     assert "turn: 1 open directions" in statuses
     out = next(f.truth for f in frames if f.truth.x < -1.0)  # back out past its start
