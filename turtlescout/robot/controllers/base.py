@@ -37,6 +37,7 @@ class Controller(Protocol):
 CONTROLLERS = {
     "wander": "turtlescout.robot.controllers.wander:Wander",
     "team7": "turtlescout.robot.controllers.team7:Team7",
+    "frontier": "turtlescout.robot.controllers.frontier:Frontier",
 }
 DEFAULT_CONTROLLER = "wander"
 

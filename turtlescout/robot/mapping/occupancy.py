@@ -13,10 +13,12 @@ import numpy as np
 from turtlescout import turtlebot2 as tb
 from turtlescout.msgs import BumperStates, LaserScan, OccupancyGrid, Odometry, Pose
 
-L_FREE = -0.4  # log-odds added by a beam passing through a cell
-L_OCC = 0.85  # log-odds added to a beam's end cell
+# Like GMapping's hits/visits > 0.25: one hit outweighs about four passes, so grazing
+# beams do not carve holes in walls; one pass already makes a cell known free.
+L_FREE = -0.2  # log-odds added by a beam passing through a cell
+L_OCC = 0.9  # log-odds added to a beam's end cell
 L_CLAMP = 4.0
-L_KNOWN = 0.2  # |log-odds| above which a cell counts as known
+L_KNOWN = 0.15  # |log-odds| above which a cell counts as known
 
 
 class LogOddsGrid:

@@ -1,0 +1,287 @@
+"""``frontier``: a map-driven explorer that finishes the arena.
+
+The report's "future recommendations", built: exploration driven by the robot's own
+map, 360° scans only where they reveal something, and a stuck function.
+
+States::
+
+    PLAN ──> TRAVEL ──> LOOK ──> PLAN ...      FINISHED when no view is worth it
+      └─────────────────> LOOK (view from here)
+    any ──bump──> BACKOFF ──> PLAN             (the bump point joins the costmap)
+    TRAVEL ──no progress──> RECOVER ──> PLAN   (the goal is blacklisted)
+
+PLAN ranks viewpoints (:mod:`turtlescout.robot.planning.viewpoints`) on the
+inflated costmap; TRAVEL follows the Dijkstra path by pure pursuit and replans about
+once a second, switching goal only when another is clearly better (hysteresis).
+Blacklisted places expire once the map around them changes.
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from turtlescout import turtlebot2 as tb
+from turtlescout.msgs import Observation, OccupancyGrid, Twist
+from turtlescout.robot.controllers.base import ControllerInfo
+from turtlescout.robot.planning.costmap import CostmapParams, build_costmap
+from turtlescout.robot.planning.pure_pursuit import pursue, wrap
+from turtlescout.robot.planning.travel_time import TravelTimes
+from turtlescout.robot.planning.viewpoints import Viewpoint, ViewpointParams, rank_viewpoints
+
+
+@dataclass(frozen=True)
+class FrontierParams:
+    """Tunables of the frontier explorer (times in s, distances in m)."""
+
+    replan_period_s: float = 1.0
+    hysteresis: float = 0.5  # m² of utility a new goal must win by ...
+    hysteresis_fraction: float = 0.25  # ... plus this fraction of the current goal's
+    arrive_distance: float = 0.12
+    speed: float = tb.MAX_SPEED
+    lookahead: float = 0.35
+    stuck_after_s: float = 8.0  # no progress toward the goal for this long
+    progress_s: float = 1.0  # travel-time gain that counts as progress
+    bump_wall_half: float = 0.3  # half length of the wall segment marked at a bump
+    backoff_speed: float = 0.08
+    backoff_s: float = 1.5
+    recover_reverse_s: float = 1.0
+    recover_turn_s: float = 2.0
+    blacklist_radius: float = 0.3
+    blacklist_change_cells: int = 20  # known cells within 1 m that must change to expire
+    poor_look_fraction: float = 0.25  # a look revealing less than this of its promise
+    look_timeout_s: float = 15.0
+    costmap: CostmapParams = field(default_factory=CostmapParams)
+    viewpoints: ViewpointParams = field(default_factory=ViewpointParams)
+
+
+class State(enum.Enum):
+    PLAN = "plan"
+    TRAVEL = "travel"
+    LOOK = "look"
+    BACKOFF = "backoff"
+    RECOVER = "recover"
+    FINISHED = "finished"
+
+
+@dataclass
+class Blacklisted:
+    x: float
+    y: float
+    known: int  # known cells within 1 m when blacklisted
+
+
+def _known_near(grid: OccupancyGrid, x: float, y: float, radius: float = 1.0) -> int:
+    i, j = grid.cell_of(x, y)
+    n = int(radius / grid.resolution)
+    h, w = grid.data.shape
+    win = grid.data[max(i - n, 0): min(i + n + 1, h), max(j - n, 0): min(j + n + 1, w)]
+    return int(np.count_nonzero(win != OccupancyGrid.UNKNOWN))
+
+
+class Frontier:
+    """The frontier explorer; see the module docstring. Parameters: :class:`FrontierParams`."""
+
+    def __init__(self, params: FrontierParams | None = None):
+        self.params = params or FrontierParams()
+        self.reset(ControllerInfo(seed=0, time_limit_s=tb.TIME_LIMIT_S))
+
+    def reset(self, info: ControllerInfo) -> None:
+        self.info = info
+        self.state = State.PLAN
+        self.status = "plan"
+        self.explored_at_s: float | None = None
+        self.goal: Viewpoint | None = None
+        self.path: np.ndarray | None = None
+        self.bumps: list[tuple[float, float]] = []
+        self.blacklist: list[Blacklisted] = []
+        self._since = 0.0
+        self._next_replan = 0.0
+        self._best_remaining = math.inf
+        self._progress_at = 0.0
+        self._look_spun = 0.0
+        self._last_yaw: float | None = None
+        self._look_known = 0
+        self._turn_sign = 1.0
+
+    # -- helpers
+    def _enter(self, state: State, now: float, status: str | None = None) -> None:
+        self.state, self._since = state, now
+        self.status = status or state.value
+
+    def _pose(self, obs: Observation) -> tuple[float, float, float]:
+        p = obs.pose
+        return (p.x, p.y, p.yaw) if p is not None else (obs.odom.x, obs.odom.y, obs.odom.yaw)
+
+    def _remember_bump(self, obs: Observation) -> None:
+        """Mark what the bumper hit: a short wall across the bumper's bearing.
+
+        The scan never sees low walls, and they are walls, so the mark is a segment
+        of ``2 * bump_wall_half`` along the tangent at the contact point.
+        """
+        x, y, yaw = self._pose(obs)
+        b = obs.bumpers
+        half = self.params.bump_wall_half
+        for pressed, bearing in ((b.left, 60.0), (b.center, 0.0), (b.right, -60.0)):
+            if pressed:
+                a = yaw + math.radians(bearing)
+                r = tb.BASE_RADIUS + 0.03
+                px, py = x + r * math.cos(a), y + r * math.sin(a)
+                for s in np.linspace(-half, half, 13):
+                    self.bumps.append((px - s * math.sin(a), py + s * math.cos(a)))
+
+    def _plan(self, obs: Observation):
+        """Costmap, travel times and ranked viewpoints from the current pose."""
+        x, y, yaw = self._pose(obs)
+        bumps = np.asarray(self.bumps) if self.bumps else None
+        cm = build_costmap(obs.map, bumps, (x, y), self.params.costmap)
+        times = TravelTimes(cm, cm.cell(x, y))
+        self._expire_blacklist(obs.map)
+        excluded = [(b.x, b.y, self.params.blacklist_radius) for b in self.blacklist]
+        ranked = rank_viewpoints(obs.map, cm, times, yaw, self.params.viewpoints, excluded)
+        return cm, times, ranked
+
+    def _expire_blacklist(self, grid: OccupancyGrid) -> None:
+        n = self.params.blacklist_change_cells
+        self.blacklist = [b for b in self.blacklist
+                          if abs(_known_near(grid, b.x, b.y) - b.known) < n]
+
+    def _blacklist(self, grid: OccupancyGrid, x: float, y: float) -> None:
+        self.blacklist.append(Blacklisted(x, y, _known_near(grid, x, y)))
+
+    # -- the state machine
+    def step(self, obs: Observation) -> Twist:
+        now = obs.time
+        if now >= self.info.time_limit_s or obs.map is None:
+            return Twist()
+        if obs.bumpers.any and self.state is not State.BACKOFF:
+            self._remember_bump(obs)
+            self._enter(State.BACKOFF, now, "backoff: bumper")
+        handler = {
+            State.PLAN: self._do_plan,
+            State.TRAVEL: self._do_travel,
+            State.LOOK: self._do_look,
+            State.BACKOFF: self._do_backoff,
+            State.RECOVER: self._do_recover,
+            State.FINISHED: lambda obs: Twist(),
+        }[self.state]
+        return handler(obs)
+
+    def _do_plan(self, obs: Observation) -> Twist:
+        now = obs.time
+        cm, times, ranked = self._plan(obs)
+        if times.start == (-1, -1):  # boxed in by the inflation: get out first
+            self._enter(State.RECOVER, now, "recover: inside the inflation")
+            return self._do_recover(obs)
+        if not ranked:
+            self.explored_at_s = now
+            self.goal, self.path = None, None
+            self._enter(State.FINISHED, now, "finished: no view worth it")
+            return Twist()
+        self._set_goal(ranked[0], cm, times, now)
+        return self.step(obs) if self.state is State.LOOK else self._do_travel(obs)
+
+    def _set_goal(self, goal: Viewpoint, cm, times: TravelTimes, now: float) -> None:
+        self.goal = goal
+        cells = times.path(goal.cell)
+        if len(cells) <= 1 or goal.travel_s == 0.0:
+            self._start_look(now)
+            return
+        xs, ys = cm.centre(*np.asarray(cells).T)
+        self.path = np.column_stack([xs, ys])
+        self._best_remaining = goal.travel_s
+        self._progress_at = now
+        self._next_replan = now + self.params.replan_period_s
+        mode = "spin" if goal.spin else "look"
+        self._enter(State.TRAVEL, now,
+                    f"travel: {mode} {goal.gain:.1f} m² in {goal.travel_s:.0f} s")
+
+    def _start_look(self, now: float) -> None:
+        self._look_spun = 0.0
+        self._last_yaw = None
+        self._look_known = -1
+        g = self.goal
+        self._enter(State.LOOK, now, f"{'scouting' if g.spin else 'look'}: {g.gain:.1f} m²")
+
+    def _do_travel(self, obs: Observation) -> Twist:
+        p = self.params
+        now = obs.time
+        x, y, yaw = self._pose(obs)
+        goal = self.goal
+        if math.hypot(goal.x - x, goal.y - y) < p.arrive_distance:
+            self._start_look(now)
+            return self._do_look(obs)
+        if now >= self._next_replan:
+            cm, times, ranked = self._plan(obs)
+            self._next_replan = now + p.replan_period_s
+            if not ranked:
+                return self._do_plan(obs)
+            current = next((v for v in ranked if math.hypot(v.x - goal.x, v.y - goal.y) < 0.15
+                            and v.spin == goal.spin), None)
+            best = ranked[0]
+            margin = p.hysteresis + p.hysteresis_fraction * abs(current.utility) if current else 0
+            if current is None or best.utility > current.utility + margin:
+                self._set_goal(best, cm, times, now)
+                if self.state is State.LOOK:
+                    return self._do_look(obs)
+            else:
+                cells = times.path(current.cell)
+                if len(cells) > 1:
+                    xs, ys = cm.centre(*np.asarray(cells).T)
+                    self.path = np.column_stack([xs, ys])
+                if current.travel_s < self._best_remaining - p.progress_s:
+                    self._best_remaining = current.travel_s
+                    self._progress_at = now
+        if now - self._progress_at > p.stuck_after_s:
+            self._blacklist(obs.map, goal.x, goal.y)
+            self._turn_sign = -self._turn_sign
+            self._enter(State.RECOVER, now, "recover: no progress")
+            return self._do_recover(obs)
+        cmd, _ = pursue(self.path, x, y, yaw, p.lookahead, p.speed)
+        return cmd
+
+    def _do_look(self, obs: Observation) -> Twist:
+        p = self.params
+        now = obs.time
+        goal = self.goal
+        if self._look_known < 0:
+            self._look_known = int(np.count_nonzero(obs.map.data != OccupancyGrid.UNKNOWN))
+        yaw = obs.odom.yaw
+        if self._last_yaw is not None:
+            self._look_spun += abs(wrap(yaw - self._last_yaw))
+        self._last_yaw = yaw
+        timed_out = now - self._since > p.look_timeout_s
+        if goal.spin:
+            if self._look_spun < 2 * math.pi and not timed_out:
+                return Twist(0.0, p.viewpoints.spin_rate)
+        else:
+            error = wrap(goal.heading - self._pose(obs)[2])
+            if abs(error) > 0.1 and not timed_out:
+                return Twist(0.0, math.copysign(min(p.viewpoints.turn_rate, 2 * abs(error) + 0.2),
+                                                error))
+        revealed = (np.count_nonzero(obs.map.data != OccupancyGrid.UNKNOWN) - self._look_known)
+        revealed_m2 = revealed * obs.map.resolution ** 2
+        if revealed_m2 < p.poor_look_fraction * goal.gain:
+            self._blacklist(obs.map, goal.x, goal.y)
+        self._enter(State.PLAN, now)
+        return Twist()
+
+    def _do_backoff(self, obs: Observation) -> Twist:
+        p = self.params
+        if obs.time - self._since < p.backoff_s:
+            return Twist(-p.backoff_speed, 0.0)
+        self._enter(State.PLAN, obs.time, "plan: around the bump")
+        return Twist()
+
+    def _do_recover(self, obs: Observation) -> Twist:
+        p = self.params
+        t = obs.time - self._since
+        if t < p.recover_reverse_s:
+            return Twist(-p.backoff_speed, 0.0)
+        if t < p.recover_reverse_s + p.recover_turn_s:
+            return Twist(0.0, self._turn_sign * p.viewpoints.turn_rate)
+        self._enter(State.PLAN, obs.time)
+        return Twist()

@@ -1,0 +1,116 @@
+"""A robot-inflated costmap over the known part of the robot's map.
+
+Cells are traversable when known free and farther than ``inflation`` from every
+occupied cell. Each traversable cell carries the time per metre to cross it: the
+governor holds the robot to 0.1 m/s near obstacles and 0.25 m/s elsewhere, so
+travel time, not length, is what paths minimise.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import ndimage
+
+from turtlescout import turtlebot2 as tb
+from turtlescout.msgs import OccupancyGrid
+
+
+@dataclass(frozen=True)
+class CostmapParams:
+    """Distances in metres from the robot centre to the nearest obstacle cell centre."""
+
+    inflation: float = tb.BASE_RADIUS + 0.07  # closer is lethal
+    slow_within: float = tb.BASE_RADIUS + tb.NEAR_CLEARANCE + 0.15  # governor zone
+    fast_speed: float = tb.MAX_SPEED
+    slow_speed: float = tb.NEAR_SPEED
+    window_margin: int = 6  # cells of margin around the known area
+
+
+@dataclass
+class Costmap:
+    """A window ``[i0:i0+h, j0:j0+w]`` of the robot's grid with costs.
+
+    Attributes
+    ----------
+    traversable : bool (h, w)
+    seconds_per_m : float (h, w), inf where not traversable
+    clearance : float (h, w), metres from each cell centre to the nearest obstacle cell
+    """
+
+    grid: OccupancyGrid
+    i0: int
+    j0: int
+    traversable: np.ndarray
+    seconds_per_m: np.ndarray
+    clearance: np.ndarray
+
+    @property
+    def shape(self) -> tuple[int, int]:
+        return self.traversable.shape
+
+    def cell(self, x: float, y: float) -> tuple[int, int]:
+        """Window row/column of a map-frame point (may fall outside the window)."""
+        i, j = self.grid.cell_of(x, y)
+        return i - self.i0, j - self.j0
+
+    def centre(self, i, j) -> tuple[np.ndarray, np.ndarray]:
+        """Map-frame x, y of window cells."""
+        g = self.grid
+        return (g.origin_x + (np.asarray(j) + self.j0 + 0.5) * g.resolution,
+                g.origin_y + (np.asarray(i) + self.i0 + 0.5) * g.resolution)
+
+    def inside(self, i: int, j: int) -> bool:
+        h, w = self.shape
+        return 0 <= i < h and 0 <= j < w
+
+
+def build_costmap(
+    grid: OccupancyGrid,
+    extra_obstacles: np.ndarray | None = None,
+    robot_xy: tuple[float, float] | None = None,
+    params: CostmapParams | None = None,
+) -> Costmap:
+    """Costmap of the known part of ``grid``.
+
+    ``extra_obstacles`` (N, 2) are map-frame points to treat as occupied (bump marks).
+    Cells within one robot radius of ``robot_xy`` count as free even if unknown: the
+    robot is standing there, and the scan cannot see its own surroundings under 0.45 m.
+    """
+    p = params or CostmapParams()
+    res = grid.resolution
+    known_rows, known_cols = np.nonzero(grid.data != OccupancyGrid.UNKNOWN)
+    h_all, w_all = grid.data.shape
+    rows = [known_rows.min(), known_rows.max()] if len(known_rows) else []
+    cols = [known_cols.min(), known_cols.max()] if len(known_cols) else []
+    if robot_xy is not None:
+        ri, rj = grid.cell_of(*robot_xy)
+        rows, cols = [*rows, ri], [*cols, rj]
+    m = p.window_margin
+    i0, i1 = max(min(rows) - m, 0), min(max(rows) + m + 1, h_all)
+    j0, j1 = max(min(cols) - m, 0), min(max(cols) + m + 1, w_all)
+    data = grid.data[i0:i1, j0:j1]
+    occupied = data == OccupancyGrid.OCCUPIED
+    free = data == OccupancyGrid.FREE
+    if extra_obstacles is not None and len(extra_obstacles):
+        ei = np.floor((extra_obstacles[:, 1] - grid.origin_y) / res).astype(int) - i0
+        ej = np.floor((extra_obstacles[:, 0] - grid.origin_x) / res).astype(int) - j0
+        ok = (ei >= 0) & (ei < occupied.shape[0]) & (ej >= 0) & (ej < occupied.shape[1])
+        occupied = occupied.copy()
+        occupied[ei[ok], ej[ok]] = True
+        free = free & ~occupied
+    if robot_xy is not None:
+        ii, jj = np.ogrid[: data.shape[0], : data.shape[1]]
+        cx = grid.origin_x + (jj + j0 + 0.5) * res
+        cy = grid.origin_y + (ii + i0 + 0.5) * res
+        around = np.hypot(cx - robot_xy[0], cy - robot_xy[1]) <= tb.BASE_RADIUS
+        free = free | (around & ~occupied)
+    clearance = (
+        ndimage.distance_transform_edt(~occupied) * res if occupied.any()
+        else np.full(data.shape, np.inf)
+    )
+    traversable = free & (clearance > p.inflation)
+    spm = np.where(clearance > p.slow_within, 1.0 / p.fast_speed, 1.0 / p.slow_speed)
+    spm = np.where(traversable, spm, np.inf)
+    return Costmap(grid, int(i0), int(j0), traversable, spm, clearance)

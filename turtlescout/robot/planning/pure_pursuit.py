@@ -1,0 +1,42 @@
+"""Pure pursuit path following for a differential drive."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from turtlescout.msgs import Twist
+
+
+def wrap(a: float) -> float:
+    return math.atan2(math.sin(a), math.cos(a))
+
+
+def pursue(
+    path: np.ndarray,
+    x: float,
+    y: float,
+    yaw: float,
+    lookahead: float = 0.35,
+    speed: float = 0.25,
+    turn_rate: float = 0.9,
+    rotate_above: float = 0.9,
+) -> tuple[Twist, int]:
+    """Velocity to follow ``path`` (N, 2) from pose (x, y, yaw).
+
+    Returns the command and the index of the path point nearest the robot. The robot
+    turns in place while the lookahead point is more than ``rotate_above`` rad off its
+    heading; otherwise it drives the circular arc through the lookahead point.
+    """
+    d = np.hypot(path[:, 0] - x, path[:, 1] - y)
+    nearest = int(np.argmin(d))
+    ahead = np.flatnonzero(d[nearest:] >= lookahead)
+    target = path[nearest + ahead[0]] if len(ahead) else path[-1]
+    alpha = wrap(math.atan2(target[1] - y, target[0] - x) - yaw)
+    if abs(alpha) > rotate_above:
+        return Twist(0.0, math.copysign(turn_rate, alpha)), nearest
+    dist = max(math.hypot(target[0] - x, target[1] - y), 1e-6)
+    v = speed * max(0.3, math.cos(alpha))
+    omega = float(np.clip(2.0 * v * math.sin(alpha) / dist, -turn_rate, turn_rate))
+    return Twist(v, omega), nearest

@@ -1,0 +1,121 @@
+"""Viewpoint selection: where to look from next, by expected gain minus time.
+
+Utility of a viewpoint ``v`` with look mode ``m`` (face the best heading, or spin)::
+
+    U(v, m) = G(v, m) - lambda * (T_travel(v) + T_turn(v, m))
+
+``G`` is the unknown area (m²) the 60° scan would reveal (:mod:`info_gain`),
+``T_travel`` the Dijkstra travel time on the inflated costmap at the governor's
+speeds, ``T_turn`` the time to turn to the heading (or to spin a full turn), and
+``lambda`` the area one second of driving is worth (m²/s). Candidates with
+``G < min_gain`` are not worth a visit; when none is left, exploration is done.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from scipy import ndimage
+
+from turtlescout import turtlebot2 as tb
+from turtlescout.msgs import OccupancyGrid
+from turtlescout.robot.planning.costmap import Costmap
+from turtlescout.robot.planning.frontiers import frontier_mask
+from turtlescout.robot.planning.info_gain import fov_gains, ray_gains
+from turtlescout.robot.planning.travel_time import TravelTimes
+
+
+@dataclass(frozen=True)
+class ViewpointParams:
+    lattice: int = 4  # candidate spacing, cells
+    max_candidates: int = 400  # nearest by travel time
+    n_rays: int = 72
+    area_per_second: float = 0.05  # lambda, m² per s
+    min_gain: float = 0.06  # m², below this a view is not worth it
+    turn_rate: float = 0.9  # rad/s when turning to a heading
+    spin_rate: float = 0.8  # rad/s when spinning
+    spin_bonus: float = 1.3  # spin only if its gain beats facing by this factor
+
+
+@dataclass(frozen=True)
+class Viewpoint:
+    x: float
+    y: float
+    cell: tuple[int, int]  # costmap window cell
+    heading: float  # map-frame yaw to face (ignored when spinning)
+    spin: bool
+    gain: float  # m²
+    travel_s: float
+    utility: float
+
+
+def candidate_cells(costmap: Costmap, times: TravelTimes, params: ViewpointParams,
+                    max_range: float = tb.SCAN_RANGE_MAX) -> tuple[np.ndarray, np.ndarray]:
+    """Reachable lattice cells within scan range of a frontier, nearest first."""
+    g = costmap.grid
+    h, w = costmap.shape
+    window = g.data[costmap.i0: costmap.i0 + h, costmap.j0: costmap.j0 + w]
+    frontier = frontier_mask(window)
+    reachable = np.isfinite(times.seconds)
+    if not frontier.any():
+        return np.zeros(0, int), np.zeros(0, int)
+    to_frontier = ndimage.distance_transform_edt(~frontier) * g.resolution
+    ii, jj = np.mgrid[:h, :w]
+    lattice = (ii % params.lattice == 0) & (jj % params.lattice == 0)
+    start = np.zeros((h, w), dtype=bool)
+    if costmap.inside(*times.start):
+        start[times.start] = True
+    keep = reachable & (lattice | start) & (to_frontier <= max_range)
+    rows, cols = np.nonzero(keep)
+    order = np.argsort(times.seconds[rows, cols], kind="stable")[: params.max_candidates]
+    return rows[order], cols[order]
+
+
+def rank_viewpoints(
+    grid: OccupancyGrid,
+    costmap: Costmap,
+    times: TravelTimes,
+    robot_yaw: float,
+    params: ViewpointParams,
+    excluded: list[tuple[float, float, float]] | None = None,
+) -> list[Viewpoint]:
+    """All worthwhile viewpoints (gain >= ``min_gain``), best utility first.
+
+    ``excluded`` holds ``(x, y, radius)`` discs (blacklisted places) to skip.
+    """
+    rows, cols = candidate_cells(costmap, times, params)
+    if len(rows) == 0:
+        return []
+    cx, cy = costmap.centre(rows, cols)
+    if excluded:
+        keep = np.ones(len(rows), dtype=bool)
+        for ex, ey, er in excluded:
+            keep &= np.hypot(cx - ex, cy - ey) > er
+        rows, cols, cx, cy = rows[keep], cols[keep], cx[keep], cy[keep]
+        if len(rows) == 0:
+            return []
+    rays = ray_gains(grid, cx, cy, n_rays=params.n_rays)
+    face = fov_gains(rays)
+    best = np.argmax(face, axis=1)
+    face_gain = face[np.arange(len(best)), best]
+    spin_gain = rays.sum(axis=1)
+    heading = best * (2 * math.pi / params.n_rays)
+    travel = times.seconds[rows, cols]
+    sx, sy = costmap.centre(*times.start)
+    approach = np.where(travel > 0, np.arctan2(cy - sy, cx - sx), robot_yaw)
+    turn = np.abs(np.angle(np.exp(1j * (heading - approach)))) / params.turn_rate
+    lam = params.area_per_second
+    u_face = face_gain - lam * (travel + turn)
+    u_spin = spin_gain - lam * (travel + 2 * math.pi / params.spin_rate)
+    spin = (spin_gain > params.spin_bonus * face_gain) & (u_spin > u_face)
+    gain = np.where(spin, spin_gain, face_gain)
+    utility = np.where(spin, u_spin, u_face)
+    ok = gain >= params.min_gain
+    order = np.flatnonzero(ok)[np.argsort(-utility[ok], kind="stable")]
+    return [
+        Viewpoint(float(cx[k]), float(cy[k]), (int(rows[k]), int(cols[k])), float(heading[k]),
+                  bool(spin[k]), float(gain[k]), float(travel[k]), float(utility[k]))
+        for k in order
+    ]
