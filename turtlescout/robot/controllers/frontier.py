@@ -38,8 +38,11 @@ class FrontierParams:
     """Tunables of the frontier explorer (times in s, distances in m)."""
 
     replan_period_s: float = 1.0
-    hysteresis: float = 0.5  # m² of utility a new goal must win by ...
-    hysteresis_fraction: float = 0.25  # ... plus this fraction of the current goal's
+    # Goal hysteresis: the current goal is kept while it is still worth a visit, unless
+    # another wins by this margin.
+    hysteresis: float = 1.0  # m² of utility a new goal must win by ...
+    hysteresis_fraction: float = 0.5  # ... plus this fraction of the current goal's
+    commit_s: float = 5.0  # and no voluntary switch sooner than this after the last
     arrive_distance: float = 0.12
     speed: float = tb.MAX_SPEED
     lookahead: float = 0.35
@@ -106,6 +109,7 @@ class Frontier:
         self._last_yaw: float | None = None
         self._look_known = 0
         self._turn_sign = 1.0
+        self._goal_since = 0.0
 
     # -- helpers
     def _enter(self, state: State, now: float, status: str | None = None) -> None:
@@ -134,14 +138,15 @@ class Frontier:
                     self.bumps.append((px - s * math.sin(a), py + s * math.cos(a)))
 
     def _plan(self, obs: Observation):
-        """Costmap, travel times and ranked viewpoints from the current pose."""
+        """Costmap, travel times and ranked viewpoints (the current goal among them)."""
         x, y, yaw = self._pose(obs)
         bumps = np.asarray(self.bumps) if self.bumps else None
         cm = build_costmap(obs.map, bumps, (x, y), self.params.costmap)
         times = TravelTimes(cm, cm.cell(x, y))
         self._expire_blacklist(obs.map)
         excluded = [(b.x, b.y, self.params.blacklist_radius) for b in self.blacklist]
-        ranked = rank_viewpoints(obs.map, cm, times, yaw, self.params.viewpoints, excluded)
+        keep = [(self.goal.x, self.goal.y)] if self.goal is not None else None
+        ranked = rank_viewpoints(obs.map, cm, times, yaw, self.params.viewpoints, excluded, keep)
         return cm, times, ranked
 
     def _expire_blacklist(self, grid: OccupancyGrid) -> None:
@@ -186,6 +191,7 @@ class Frontier:
 
     def _set_goal(self, goal: Viewpoint, cm, times: TravelTimes, now: float) -> None:
         self.goal = goal
+        self._goal_since = now
         cells = times.path(goal.cell)
         if len(cells) <= 1 or goal.travel_s == 0.0:
             self._start_look(now)
@@ -219,11 +225,12 @@ class Frontier:
             self._next_replan = now + p.replan_period_s
             if not ranked:
                 return self._do_plan(obs)
-            current = next((v for v in ranked if math.hypot(v.x - goal.x, v.y - goal.y) < 0.15
-                            and v.spin == goal.spin), None)
+            current = next((v for v in ranked if math.hypot(v.x - goal.x, v.y - goal.y) < 0.03),
+                           None)
             best = ranked[0]
             margin = p.hysteresis + p.hysteresis_fraction * abs(current.utility) if current else 0
-            if current is None or best.utility > current.utility + margin:
+            committed = now - self._goal_since < p.commit_s
+            if current is None or (not committed and best.utility > current.utility + margin):
                 self._set_goal(best, cm, times, now)
                 if self.state is State.LOOK:
                     return self._do_look(obs)

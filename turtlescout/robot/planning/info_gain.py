@@ -5,7 +5,9 @@ the first occupied cell and counts the unknown area it crosses between the scan'
 minimum and maximum range (optimistic: unknown cells are assumed to let it through).
 Each sample at range r stands for the area ``r * dr * dtheta``. Occupied cells are
 dilated by one cell for blocking, so rays cannot slip through one-cell holes in a
-mapped wall and "see" the unknown space behind it.
+mapped wall and "see" the unknown space behind it. Unknown cells farther than
+``beyond_known`` outside the bounding box of the known map are not counted: in an
+enclosed arena they are mostly the far side of walls not yet seen.
 """
 
 from __future__ import annotations
@@ -27,6 +29,7 @@ def ray_gains(
     step: float = 0.1,
     min_range: float = tb.SCAN_RANGE_MIN,
     max_range: float = tb.SCAN_RANGE_MAX,
+    beyond_known: float = 1.0,
 ) -> np.ndarray:
     """Unknown area (m²) revealed along each of ``n_rays`` bearings from each position.
 
@@ -46,6 +49,11 @@ def ray_gains(
     wall = ndimage.binary_dilation(grid.data == OccupancyGrid.OCCUPIED, np.ones((3, 3), bool))
     hit = np.ones(px.shape, dtype=bool)
     hit[inside] = wall[row[inside], col[inside]]
+    known_rows, known_cols = np.nonzero(grid.data != OccupancyGrid.UNKNOWN)
+    if len(known_rows):
+        m = int(beyond_known / res)
+        inside &= (row >= known_rows.min() - m) & (row <= known_rows.max() + m)
+        inside &= (col >= known_cols.min() - m) & (col <= known_cols.max() + m)
     unknown = np.zeros(px.shape, dtype=bool)
     unknown[inside] = grid.data[row[inside], col[inside]] == OccupancyGrid.UNKNOWN
     blocked = np.maximum.accumulate(hit, axis=2)

@@ -51,9 +51,18 @@ class Viewpoint:
     utility: float
 
 
-def candidate_cells(costmap: Costmap, times: TravelTimes, params: ViewpointParams,
-                    max_range: float = tb.SCAN_RANGE_MAX) -> tuple[np.ndarray, np.ndarray]:
-    """Reachable lattice cells within scan range of a frontier, nearest first."""
+def candidate_cells(
+    costmap: Costmap,
+    times: TravelTimes,
+    params: ViewpointParams,
+    keep: list[tuple[float, float]] | None = None,
+    max_range: float = tb.SCAN_RANGE_MAX,
+) -> tuple[np.ndarray, np.ndarray]:
+    """Reachable lattice cells within scan range of a frontier, nearest first.
+
+    The lattice is fixed to the map grid, so candidates stay put as the map grows;
+    the cells of the map-frame points ``keep`` (the current goal) are always included.
+    """
     g = costmap.grid
     h, w = costmap.shape
     window = g.data[costmap.i0: costmap.i0 + h, costmap.j0: costmap.j0 + w]
@@ -63,14 +72,17 @@ def candidate_cells(costmap: Costmap, times: TravelTimes, params: ViewpointParam
         return np.zeros(0, int), np.zeros(0, int)
     to_frontier = ndimage.distance_transform_edt(~frontier) * g.resolution
     ii, jj = np.mgrid[:h, :w]
-    lattice = (ii % params.lattice == 0) & (jj % params.lattice == 0)
-    start = np.zeros((h, w), dtype=bool)
-    if costmap.inside(*times.start):
-        start[times.start] = True
-    keep = reachable & (lattice | start) & (to_frontier <= max_range)
-    rows, cols = np.nonzero(keep)
+    n = params.lattice
+    lattice = ((ii + costmap.i0) % n == 0) & ((jj + costmap.j0) % n == 0)
+    must = np.zeros((h, w), dtype=bool)
+    for cell in [times.start] + [costmap.cell(x, y) for x, y in keep or []]:
+        if costmap.inside(*cell):
+            must[cell] = True
+    near = reachable & (to_frontier <= max_range)
+    rows, cols = np.nonzero(near & lattice & ~must)
     order = np.argsort(times.seconds[rows, cols], kind="stable")[: params.max_candidates]
-    return rows[order], cols[order]
+    must_rows, must_cols = np.nonzero(near & must)
+    return np.concatenate([must_rows, rows[order]]), np.concatenate([must_cols, cols[order]])
 
 
 def rank_viewpoints(
@@ -80,12 +92,14 @@ def rank_viewpoints(
     robot_yaw: float,
     params: ViewpointParams,
     excluded: list[tuple[float, float, float]] | None = None,
+    keep: list[tuple[float, float]] | None = None,
 ) -> list[Viewpoint]:
     """All worthwhile viewpoints (gain >= ``min_gain``), best utility first.
 
-    ``excluded`` holds ``(x, y, radius)`` discs (blacklisted places) to skip.
+    ``excluded`` holds ``(x, y, radius)`` discs (blacklisted places) to skip; ``keep``
+    map-frame points always evaluated (the current goal).
     """
-    rows, cols = candidate_cells(costmap, times, params)
+    rows, cols = candidate_cells(costmap, times, params, keep)
     if len(rows) == 0:
         return []
     cx, cy = costmap.centre(rows, cols)

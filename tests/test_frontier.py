@@ -1,0 +1,174 @@
+"""The frontier explorer against explore_lite's documented failures, in arenas built for each."""
+
+import math
+
+import numpy as np
+import pytest
+
+from turtlescout.contest.runner import RunConfig, play
+from turtlescout.msgs import OccupancyGrid
+from turtlescout.robot.controllers.frontier import Frontier, State
+from turtlescout.robot.planning.costmap import build_costmap
+from turtlescout.robot.planning.frontiers import find_frontiers
+from turtlescout.robot.planning.info_gain import fov_gains, ray_gains
+from turtlescout.world.model import Obstacle, Pose2D, World
+
+
+def box(x, y, sx, sy, h=0.6, name=""):
+    return Obstacle("box", x, y, h, size_x=sx, size_y=sy, name=name)
+
+
+def walls(w=6.0, h=6.0):
+    return (box(0, h / 2 + 0.075, w + 0.3, 0.15), box(0, -h / 2 - 0.075, w + 0.3, 0.15),
+            box(w / 2 + 0.075, 0, 0.15, h + 0.3), box(-w / 2 - 0.075, 0, 0.15, h + 0.3))
+
+
+class Recorder:
+    def __init__(self):
+        self.frames = []
+
+    def on_start(self, config):
+        pass
+
+    def on_step(self, frame):
+        self.frames.append(frame)
+
+    def on_end(self, record):
+        pass
+
+
+def explore(world, seconds, monkeypatch):
+    import turtlescout.contest.runner as runner
+
+    controller = Frontier()
+    monkeypatch.setattr(runner, "load_controller", lambda spec: controller)
+    rec = Recorder()
+    record = play(RunConfig(world=world, controller="frontier", time_limit_s=seconds),
+                  observers=[rec])
+    return record, rec.frames, controller
+
+
+def assert_finished_and_still(frames, controller):
+    assert controller.state is State.FINISHED
+    done = [f for f in frames if f.time > controller.explored_at_s + 1.0]
+    assert done, "finished too late to check that it stays still"
+    assert all(f.command.linear_x == 0.0 and f.command.angular_z == 0.0 for f in done)
+
+
+# -- unit checks ------------------------------------------------------------------------------
+
+
+def grid_of(data: np.ndarray) -> OccupancyGrid:
+    return OccupancyGrid(0.0, 0.05, -0.05 * data.shape[1] / 2, -0.05 * data.shape[0] / 2, data)
+
+
+def test_frontiers_are_free_cells_next_to_unknown_and_tiny_ones_are_dropped():
+    data = np.full((40, 40), -1, dtype=np.int8)
+    data[10:30, 10:30] = 0
+    data[0, 0] = 0  # a lone free cell: a frontier of one cell
+    fronts = find_frontiers(grid_of(data), min_size=3)
+    assert len(fronts) == 1 and fronts[0].size == 4 * 20 - 4
+
+
+def test_information_gain_is_the_unknown_area_in_view():
+    data = np.zeros((300, 300), dtype=np.int8)
+    data[:, 150:] = -1  # unknown half-plane x > 0 ...
+    data[[0, -1], :] = 100  # ... inside walls 7.5 m away, already seen
+    data[:, [0, -1]] = 100
+    g = grid_of(data)
+    rays = ray_gains(g, [-1.0], [0.0])
+    face = fov_gains(rays)
+    best = int(np.argmax(face[0]))
+    outside = ray_gains(g, [-1.0], [0.0], beyond_known=-8.0)  # nothing counts
+    assert outside.sum() == 0.0
+    assert abs(math.remainder(best * 2 * math.pi / 72, 2 * math.pi)) < 0.1  # faces +x
+    assert face[0, 36] == 0.0  # nothing unknown behind
+    # the 60° wedge from 1 m to 5 m away, inside the 5 m range: about 0.5·r²·θ minus the
+    # near part
+    wedge = 0.5 * (5.0**2) * (math.pi / 3) - 0.5 * (1.0 / math.cos(0)) ** 2 * math.pi / 3
+    assert face[0, best] == pytest.approx(wedge, rel=0.25)
+
+
+def test_costmap_inflates_obstacles_by_the_robot():
+    data = np.zeros((60, 60), dtype=np.int8)
+    data[30, :] = 100
+    cm = build_costmap(grid_of(data))
+    row = cm.traversable[:, 30]
+    blocked = np.flatnonzero(~row)
+    # cells closer than 0.248 m to the wall row are not traversable: 4 on each side
+    assert blocked.min() >= 30 - cm.i0 - 5 and blocked.max() <= 30 - cm.i0 + 5
+    assert row[30 - cm.i0 - 6] and row[30 - cm.i0 + 6]
+
+
+# -- explore_lite's failures --------------------------------------------------------------------
+
+
+def test_does_not_chase_a_frontier_behind_a_gap_narrower_than_the_robot(monkeypatch):
+    # A divider at x = 1 with a 0.3 m gap (the robot is 0.356 m wide); space behind it.
+    divider = (box(1.0, 1.575, 0.16, 2.85), box(1.0, -1.575, 0.16, 2.85))
+    world = World((*walls(), *divider), Pose2D(-1.5, 0.5, 0.0), name="narrow gap")
+    record, frames, controller = explore(world, 300.0, monkeypatch)
+    assert all(f.truth.x < 1.0 for f in frames)  # never squeezed into the gap
+    assert record.metrics["visible_collisions"] == 0
+    assert_finished_and_still(frames, controller)
+
+
+def test_explores_what_is_behind_a_narrow_field_of_view_start(monkeypatch):
+    # Facing a wall 0.6 m ahead, the whole arena behind the robot.
+    world = World((*walls(),), Pose2D(2.3, 0.0, 0.0), name="facing the wall")
+    record, frames, controller = explore(world, 200.0, monkeypatch)
+    assert record.metrics["coverage"] > 0.99
+    assert_finished_and_still(frames, controller)
+
+
+class GoalLog(Recorder):
+    """Records (time, goal position, controller state) at every step."""
+
+    def __init__(self, controller):
+        super().__init__()
+        self.controller = controller
+        self.goals = []
+
+    def on_step(self, frame):
+        super().on_step(frame)
+        g = self.controller.goal
+        self.goals.append((frame.time, None if g is None else (g.x, g.y),
+                           self.controller.state))
+
+
+def test_goal_does_not_flip_flop_between_two_equal_frontiers(monkeypatch):
+    # Two identical rooms left and right of a central hall, entered through doors.
+    import turtlescout.contest.runner as runner
+
+    side_walls = (box(-1.5, 1.5, 0.16, 3.0), box(-1.5, -1.9, 0.16, 2.2),
+                  box(1.5, 1.5, 0.16, 3.0), box(1.5, -1.9, 0.16, 2.2))
+    world = World((*walls(), *side_walls), Pose2D(0.0, -2.0, math.pi / 2), name="twins")
+    controller = Frontier()
+    monkeypatch.setattr(runner, "load_controller", lambda spec: controller)
+    log = GoalLog(controller)
+    record = play(RunConfig(world=world, controller="frontier", time_limit_s=300.0),
+                  observers=[log])
+    # Goal changes made while still travelling to the previous goal, to one far away:
+    abandoned = []
+    for (_, g0, s0), (_, g1, _) in zip(log.goals, log.goals[1:], strict=False):
+        if s0 is State.TRAVEL and g0 and g1 and math.dist(g0, g1) > 1.5:
+            abandoned.append((g0, g1))
+    # ... never back to a goal given up before (A -> B -> A).
+    back = [(a, b) for k, (a, b) in enumerate(abandoned)
+            if any(math.dist(b, a0) < 0.5 for a0, _ in abandoned[:k])]
+    assert not back, f"goal flip-flopped: {back}"
+    assert len(abandoned) <= 3
+    assert record.metrics["coverage"] > 0.97
+
+
+def test_low_wall_across_a_passage_is_bumped_marked_and_planned_around(monkeypatch):
+    # A tall divider with two doors; a low brick wall closes the upper door.
+    divider = (box(0.0, 2.4, 0.16, 1.2), box(0.0, 0.0, 0.16, 2.4), box(0.0, -2.4, 0.16, 1.2))
+    brick = box(0.0, 1.5, 0.2, 0.6, h=0.2, name="brick")
+    world = World((*walls(), *divider, brick), Pose2D(-1.8, 1.5, 0.0), name="low door")
+    record, frames, controller = explore(world, 400.0, monkeypatch)
+    m = record.metrics
+    assert 1 <= m["invisible_bumps"] <= 3
+    assert m["coverage"] > 0.97  # the far side was reached through the lower door
+    assert any(f.truth.x > 0.5 for f in frames)
+    assert_finished_and_still(frames, controller)
