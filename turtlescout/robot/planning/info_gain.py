@@ -13,12 +13,23 @@ enclosed arena they are mostly the far side of walls not yet seen.
 from __future__ import annotations
 
 import math
+from functools import lru_cache
 
 import numpy as np
 from scipy import ndimage
 
 from turtlescout import turtlebot2 as tb
 from turtlescout.msgs import OccupancyGrid
+
+
+@lru_cache(maxsize=8)
+def _ray_table(n_rays: int, step: float, max_range: float, res: float):
+    """Cell offsets (rows, cols) of every ray sample, and each sample's range."""
+    theta = np.arange(n_rays) * (2 * math.pi / n_rays)
+    r = np.arange(step, max_range + 1e-9, step)
+    dx = np.cos(theta)[:, None] * r[None, :]
+    dy = np.sin(theta)[:, None] * r[None, :]
+    return np.round(dy / res).astype(np.intp), np.round(dx / res).astype(np.intp), r
 
 
 def ray_gains(
@@ -33,33 +44,45 @@ def ray_gains(
 ) -> np.ndarray:
     """Unknown area (m²) revealed along each of ``n_rays`` bearings from each position.
 
-    Returns an array (K, n_rays); ray k points at bearing ``2π k / n_rays``.
+    Returns an array (K, n_rays); ray k points at bearing ``2π k / n_rays``. Rays are
+    sampled every ``step`` from the centre of each position's cell.
     """
-    x = np.asarray(x, dtype=float).reshape(-1, 1, 1)
-    y = np.asarray(y, dtype=float).reshape(-1, 1, 1)
-    theta = np.arange(n_rays) * (2 * math.pi / n_rays)
-    r = np.arange(step, max_range + 1e-9, step)
-    px = x + np.cos(theta)[None, :, None] * r[None, None, :]
-    py = y + np.sin(theta)[None, :, None] * r[None, None, :]
     res = grid.resolution
-    col = np.floor((px - grid.origin_x) / res).astype(np.intp)
-    row = np.floor((py - grid.origin_y) / res).astype(np.intp)
-    h, w = grid.data.shape
-    inside = (row >= 0) & (row < h) & (col >= 0) & (col < w)
-    wall = ndimage.binary_dilation(grid.data == OccupancyGrid.OCCUPIED, np.ones((3, 3), bool))
-    hit = np.ones(px.shape, dtype=bool)
-    hit[inside] = wall[row[inside], col[inside]]
-    known_rows, known_cols = np.nonzero(grid.data != OccupancyGrid.UNKNOWN)
+    dr, dc, r = _ray_table(n_rays, step, max_range, res)
+    pad = int(math.ceil(max_range / res)) + 1
+    data = grid.data
+    h, w = data.shape
+    # Padded lookup tables: beyond the grid everything blocks and nothing counts.
+    wall = np.ones((h + 2 * pad, w + 2 * pad), dtype=bool)
+    wall[pad:-pad, pad:-pad] = ndimage.binary_dilation(
+        data == OccupancyGrid.OCCUPIED, np.ones((3, 3), bool)
+    )
+    countable = np.zeros_like(wall)
+    unknown = data == OccupancyGrid.UNKNOWN
+    known_rows, known_cols = np.nonzero(~unknown)
     if len(known_rows):
         m = int(beyond_known / res)
-        inside &= (row >= known_rows.min() - m) & (row <= known_rows.max() + m)
-        inside &= (col >= known_cols.min() - m) & (col <= known_cols.max() + m)
-    unknown = np.zeros(px.shape, dtype=bool)
-    unknown[inside] = grid.data[row[inside], col[inside]] == OccupancyGrid.UNKNOWN
-    blocked = np.maximum.accumulate(hit, axis=2)
-    unknown &= ~blocked & (r >= min_range)
-    area = r * step * (2 * math.pi / n_rays)
-    return (unknown * area).sum(axis=2)
+        i0, i1 = max(known_rows.min() - m, 0), min(known_rows.max() + m + 1, h)
+        j0, j1 = max(known_cols.min() - m, 0), min(known_cols.max() + m + 1, w)
+        if i0 < i1 and j0 < j1:
+            countable[pad + i0: pad + i1, pad + j0: pad + j1] = unknown[i0:i1, j0:j1]
+    else:
+        countable[pad:-pad, pad:-pad] = unknown
+    row = np.floor((np.asarray(y, dtype=float) - grid.origin_y) / res).astype(np.intp) + pad
+    col = np.floor((np.asarray(x, dtype=float) - grid.origin_x) / res).astype(np.intp) + pad
+    row = np.clip(row, 0, h + 2 * pad - 1 - pad)
+    col = np.clip(col, 0, w + 2 * pad - 1 - pad)
+    stride = w + 2 * pad
+    # Each ray ends in a sentinel sample at flat index 0, a padding cell that blocks.
+    offsets = np.concatenate([dr * stride + dc, np.full((n_rays, 1), -1)], axis=1)
+    flat = (row * stride + col)[:, None, None] + offsets[None, :, :]
+    flat[:, :, -1] = 0
+    blocked = wall.ravel()[flat]
+    first = blocked.argmax(axis=2)  # the first blocked sample along each ray
+    before = np.arange(len(r) + 1)[None, None, :] < first[:, :, None]
+    area = np.append(r * step * (2 * math.pi / n_rays) * (r >= min_range), 0.0)
+    seen = countable.ravel()[flat] & before
+    return seen @ area
 
 
 def fov_gains(gains: np.ndarray, fov: float = tb.SCAN_ANGLE_MAX - tb.SCAN_ANGLE_MIN):

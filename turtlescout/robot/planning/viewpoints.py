@@ -30,7 +30,7 @@ from turtlescout.robot.planning.travel_time import TravelTimes
 @dataclass(frozen=True)
 class ViewpointParams:
     lattice: int = 4  # candidate spacing, cells
-    max_candidates: int = 400  # nearest by travel time
+    max_candidates: int = 250  # nearest by travel time
     n_rays: int = 72
     area_per_second: float = 0.05  # lambda, m² per s
     min_gain: float = 0.06  # m², below this a view is not worth it
