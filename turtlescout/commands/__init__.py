@@ -8,4 +8,6 @@ Each module has ``register(subparsers)``, which adds its parser and sets
 COMMANDS = (
     "turtlescout.commands.run",
     "turtlescout.commands.arena",
+    "turtlescout.commands.replay",
+    "turtlescout.commands.bench",
 )

@@ -41,7 +41,46 @@ def register(sub) -> None:
                      help="output folder (default runs/<timestamp>/)")
     run.add_argument("--json", action="store_true", help="print metrics.json as the last line")
     run.add_argument("--quiet", action="store_true", help="no progress bar")
+    add_live_arguments(run, speed_default="1 with --live, else max")
+    run.add_argument("--record", type=Path, default=None, metavar="FILE.mcap",
+                     help="also record the run to an MCAP file (Foxglove, ROS 2 bag format)")
     run.set_defaults(func=cmd_run)
+
+
+def add_live_arguments(parser, speed_default: str) -> None:
+    """``--live``, ``--host``, ``--port`` and ``--speed`` (shared with ``replay``)."""
+    parser.add_argument("--live", action="store_true",
+                        help="serve a live view to Foxglove over WebSocket")
+    parser.add_argument("--host", default="127.0.0.1",
+                        help="address the live view listens on (default 127.0.0.1)")
+    parser.add_argument("--port", type=non_negative_int, default=8765,
+                        help="port of the live view (default 8765; 0 picks a free one)")
+    parser.add_argument("--speed", default=None, metavar="X|max",
+                        help=f"pace at X times real time, or max (default {speed_default})")
+
+
+def _observers(args) -> list:
+    """Pacing, live view and recording, from the flags (servers start here, fail fast)."""
+    from turtlescout.outputs.live import LiveObserver, Pacer, parse_speed
+
+    default = 1.0 if args.live else None
+    speed = parse_speed(args.speed) if args.speed is not None else default
+    observers: list = [Pacer(speed)] if speed is not None else []
+    if args.record is not None:
+        from turtlescout.outputs.mcap_record import McapRecorder, check_record_path
+
+        check_record_path(args.record)
+    live = LiveObserver(args.host, args.port) if args.live else None
+    if live is not None:
+        observers.append(live)
+    if args.record is not None:
+        try:
+            observers.append(McapRecorder(args.record))
+        except BaseException:
+            if live is not None:
+                live.server.stop()
+            raise
+    return observers
 
 
 def _load_run_world(args):
@@ -65,6 +104,7 @@ def cmd_run(args) -> int:
     load_controller(args.controller)  # fail fast, before any work, on a bad name
     make_mapper(args.mapper)
     out = args.out or Path("runs") / time.strftime("%Y%m%d-%H%M%S")
+    observers = _observers(args)
     config = RunConfig(
         world=world, controller=args.controller, mapper=args.mapper,
         odometry_noise=args.odometry_noise, seed=args.seed, time_limit_s=args.time_limit,
@@ -73,7 +113,7 @@ def cmd_run(args) -> int:
     bar = None if args.quiet else _progress_bar(args.time_limit)
     rec = None
     try:
-        rec = play(config, progress=bar.update if bar else None)
+        rec = play(config, progress=bar.update if bar else None, observers=observers)
     finally:
         if bar:
             bar.close(rec.sim_time_s if rec else None)

@@ -19,6 +19,7 @@ from turtlescout.contest.observers import ObserverGroup, RunObserver, StepFrame,
 from turtlescout.contest.referee import Referee, RefereeConfig
 from turtlescout.contest.scoring import Scorer, first_time_reaching
 from turtlescout.msgs import OccupancyGrid, Twist
+from turtlescout.outputs.replay_data import ReplayData, ReplayRecorder
 from turtlescout.robot.controllers.base import ControllerInfo, load_controller
 from turtlescout.robot.mapping.base import make_mapper
 from turtlescout.robot.stack import ControllerError, RobotStack
@@ -61,6 +62,7 @@ class RunRecord:
     referee: Referee | None = None
     scorer: Scorer | None = None
     metrics: dict = field(default_factory=dict)
+    replay: ReplayData | None = None  # what report.html animates
 
 
 # All poses in the world frame; odometry and the estimate placed there by the start pose.
@@ -101,7 +103,8 @@ def play(
     mapper = make_mapper(config.mapper, seed=config.seed)
     controller = load_controller(config.controller)
     info = ControllerInfo(config.seed, config.time_limit_s, CONTROL_PERIOD_S)
-    watchers = ObserverGroup(observers)
+    recorder = ReplayRecorder()  # always on: report.html needs it
+    watchers = ObserverGroup([recorder, *(observers or [])])
     try:
         watchers.on_start(config)
         stack = RobotStack(controller, mapper, info)
@@ -124,6 +127,7 @@ def play(
         rec.metrics = compute_metrics(rec)
         with _ignore_interrupt():
             watchers.on_end(rec)
+        rec.replay = recorder.data
     return rec
 
 
@@ -227,7 +231,9 @@ def compute_metrics(rec: RunRecord) -> dict:
 
 
 def write_outputs(rec: RunRecord, out_dir: Path) -> None:
-    """Write metrics.json, map.pgm/.yaml, trajectory.csv, report.png (and the traceback)."""
+    """Write metrics.json, map.pgm/.yaml, trajectory.csv, report.png, report.html (and the
+    traceback)."""
+    from turtlescout.outputs.html_report import save_html_report
     from turtlescout.outputs.mapfiles import write_ros_map
     from turtlescout.outputs.report import save_report
 
@@ -243,3 +249,4 @@ def write_outputs(rec: RunRecord, out_dir: Path) -> None:
         header=",".join(TRAJECTORY_COLUMNS), comments="",
     )
     save_report(rec, out_dir / "report.png")
+    save_html_report(rec, out_dir / "report.html")

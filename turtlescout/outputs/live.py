@@ -1,0 +1,491 @@
+"""Live view in Foxglove: a run streamed over the Foxglove WebSocket protocol.
+
+:class:`FoxglovePublisher` turns run steps into Foxglove messages on the channels of
+one ``foxglove.Context``. A WebSocket server (:class:`LiveObserver`) or an MCAP
+writer (:mod:`turtlescout.outputs.mcap_record`) is attached to the context as its
+sink, so the live view and the recording share one channel definition.
+
+Time is simulated time (nanoseconds from the start of the run), as with ROS
+``use_sim_time``. Frames: ``world`` → ``map`` (the start pose, static) → ``odom``
+(the mapper's drift correction; identity for the odometry mapper) →
+``base_footprint`` (odometry) → ``camera_depth_frame`` (static).
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import foxglove
+import numpy as np
+from foxglove.messages import (
+    ArrowPrimitive,
+    Color,
+    CubePrimitive,
+    CylinderPrimitive,
+    FrameTransform,
+    FrameTransforms,
+    Grid,
+    LaserScan,
+    Log,
+    LogLevel,
+    PackedElementField,
+    PackedElementFieldNumericType,
+    Pose,
+    PoseInFrame,
+    PosesInFrame,
+    Quaternion,
+    SceneEntity,
+    SceneUpdate,
+    SpherePrimitive,
+    Timestamp,
+    Vector2,
+    Vector3,
+)
+from foxglove.websocket import Capability, WebSocketServer
+
+from turtlescout import turtlebot2 as tb
+from turtlescout.contest.referee import EPISODE_GAP_S
+from turtlescout.errors import InputError
+from turtlescout.msgs import OccupancyGrid
+
+if TYPE_CHECKING:
+    from turtlescout.contest.observers import StepFrame
+    from turtlescout.contest.runner import RunConfig, RunRecord
+
+WORLD, MAP, ODOM, BASE = "world", "map", "odom", "base_footprint"
+MAP_PERIOD_S = 0.5  # publish the map at most this often (sim time), when it changed
+PATH_PERIOD_S = 1.0
+PATH_STEP_M, PATH_TURN_RAD, PATH_MAX_POSES = 0.05, 0.2, 2000
+RANGE_QUANTUM = 1024  # scan ranges are rounded to 1/1024 m (NaN, no return, becomes inf)
+BACKLOG = 256  # messages queued per client; a slow client loses the oldest ones
+
+
+@dataclass(frozen=True)
+class Topic:
+    """A channel: its schema, and whether a late subscriber needs its last message."""
+
+    name: str
+    schema: type | foxglove.Schema  # a foxglove.messages class (protobuf), or a JSON schema
+    latched: bool = False
+
+
+TOPICS = (
+    Topic("/map", Grid, latched=True),
+    Topic("/scan", LaserScan),
+    Topic("/tf", FrameTransform),
+    Topic("/tf_static", FrameTransforms, latched=True),
+    Topic("/pose", PoseInFrame),
+    Topic("/path", PosesInFrame, latched=True),
+    Topic("/robot", SceneUpdate, latched=True),
+    Topic("/bumps", SceneUpdate, latched=True),
+    Topic("/log", Log),
+    Topic("/truth/arena", SceneUpdate, latched=True),
+    Topic("/truth/pose", PoseInFrame),
+    Topic("/truth/path", PosesInFrame, latched=True),
+    Topic("/cmd_vel", foxglove.Schema(name="turtlescout.Twist", encoding="jsonschema", data=(
+        b'{"type":"object","properties":{"linear_x":{"type":"number"},'
+        b'"angular_z":{"type":"number"}}}'))),
+    Topic("/coverage", foxglove.Schema(name="turtlescout.Coverage", encoding="jsonschema", data=(
+        b'{"type":"object","properties":{"coverage":{"type":"number"}}}'))),
+)
+LATCHED = frozenset(t.name for t in TOPICS if t.latched)
+
+# RViz-like map colours (as in report.png), RGBA: unknown, free, occupied.
+MAP_RGBA = np.array([[140, 155, 165, 200], [245, 245, 240, 255], [26, 26, 26, 255]], np.uint8)
+TALL = Color(r=0.24, g=0.24, b=0.24, a=0.7)
+LOW = Color(r=0.71, g=0.27, b=0.18, a=0.9)
+COLLISION = Color(r=0.84, g=0.15, b=0.16, a=1.0)
+BUMP = Color(r=0.58, g=0.40, b=0.74, a=1.0)
+ROBOT = Color(r=0.16, g=0.48, b=0.69, a=0.8)
+
+
+def ns(t: float) -> int:
+    """Simulated seconds to integer nanoseconds."""
+    return int(round(t * 1e9))
+
+
+def stamp(t: float) -> Timestamp:
+    n = ns(t)
+    return Timestamp(n // 1_000_000_000, n % 1_000_000_000)
+
+
+def quat(yaw: float) -> Quaternion:
+    return Quaternion(x=0.0, y=0.0, z=math.sin(yaw / 2), w=math.cos(yaw / 2))
+
+
+def pose3(x: float, y: float, yaw: float = 0.0, z: float = 0.0) -> Pose:
+    return Pose(position=Vector3(x=x, y=y, z=z), orientation=quat(yaw))
+
+
+def compose(a: tuple[float, float, float], b: tuple[float, float, float]):
+    """Planar pose ``a ∘ b``."""
+    c, s = math.cos(a[2]), math.sin(a[2])
+    return a[0] + c * b[0] - s * b[1], a[1] + s * b[0] + c * b[1], a[2] + b[2]
+
+
+def invert(a: tuple[float, float, float]):
+    c, s = math.cos(a[2]), math.sin(a[2])
+    return -c * a[0] - s * a[1], s * a[0] - c * a[1], -a[2]
+
+
+def transform(t: float, parent: str, child: str, x: float, y: float, yaw: float,
+              z: float = 0.0) -> FrameTransform:
+    return FrameTransform(timestamp=stamp(t), parent_frame_id=parent, child_frame_id=child,
+                          translation=Vector3(x=x, y=y, z=z), rotation=quat(yaw))
+
+
+def grid_message(grid: OccupancyGrid, t: float) -> Grid:
+    """The known part of a map as an RGBA ``foxglove.Grid`` in the grid's frame."""
+    data = grid.data
+    known = data >= 0
+    rows, cols = np.flatnonzero(known.any(axis=1)), np.flatnonzero(known.any(axis=0))
+    if len(rows):
+        i0, i1, j0, j1 = rows[0], rows[-1] + 1, cols[0], cols[-1] + 1
+    else:
+        i0, i1, j0, j1 = 0, 1, 0, 1
+    crop = data[i0:i1, j0:j1]
+    code = np.where(crop >= 50, 2, 1)
+    code[crop < 0] = 0
+    rgba = MAP_RGBA[code]
+    w = crop.shape[1]
+    u8 = PackedElementFieldNumericType.Uint8
+    fields = [PackedElementField(name=n, offset=k, type=u8)
+              for k, n in enumerate(("red", "green", "blue", "alpha"))]
+    res = grid.resolution
+    return Grid(
+        timestamp=stamp(t), frame_id=grid.frame_id,
+        pose=pose3(grid.origin_x + j0 * res, grid.origin_y + i0 * res),
+        column_count=int(w), cell_size=Vector2(x=res, y=res), row_stride=int(4 * w),
+        cell_stride=4, fields=fields, data=rgba.tobytes(),
+    )
+
+
+def arena_scene(world) -> SceneUpdate:
+    """The ground-truth obstacles as one scene entity in ``world``."""
+    cubes, cylinders = [], []
+    for ob in world.obstacles:
+        colour = TALL if ob.visible else LOW
+        pose = pose3(ob.x, ob.y, ob.yaw, ob.height / 2)
+        if ob.shape == "cylinder":
+            size = Vector3(x=2 * ob.radius, y=2 * ob.radius, z=ob.height)
+            cylinders.append(CylinderPrimitive(pose=pose, size=size, bottom_scale=1.0,
+                                               top_scale=1.0, color=colour))
+        else:
+            size = Vector3(x=ob.size_x, y=ob.size_y, z=ob.height)
+            cubes.append(CubePrimitive(pose=pose, size=size, color=colour))
+    return SceneUpdate(entities=[SceneEntity(timestamp=stamp(0.0), frame_id=WORLD, id="arena",
+                                             cubes=cubes, cylinders=cylinders)])
+
+
+def robot_scene() -> SceneUpdate:
+    """The Kobuki body and its heading, locked to ``base_footprint``."""
+    r, z0, z1 = tb.BASE_RADIUS, tb.BASE_Z_MIN, tb.BASE_Z_MAX
+    body = CylinderPrimitive(pose=pose3(0, 0, 0, (z0 + z1) / 2),
+                             size=Vector3(x=2 * r, y=2 * r, z=z1 - z0),
+                             bottom_scale=1.0, top_scale=1.0, color=ROBOT)
+    arrow = ArrowPrimitive(pose=pose3(0, 0, 0, z1 + 0.01), shaft_length=r, shaft_diameter=0.03,
+                           head_length=0.08, head_diameter=0.08, color=ROBOT)
+    return SceneUpdate(entities=[SceneEntity(timestamp=stamp(0.0), frame_id=BASE, id="robot",
+                                             frame_locked=True, cylinders=[body],
+                                             arrows=[arrow])])
+
+
+class _Path:
+    """A decimated path: a point every few centimetres or a turn, at most PATH_MAX_POSES."""
+
+    def __init__(self) -> None:
+        self.points: list[tuple[float, float, float]] = []
+
+    def add(self, x: float, y: float, yaw: float) -> None:
+        if self.points:
+            px, py, pyaw = self.points[-1]
+            turned = abs(math.remainder(yaw - pyaw, math.tau))
+            if math.hypot(x - px, y - py) < PATH_STEP_M and turned < PATH_TURN_RAD:
+                return
+        self.points.append((x, y, yaw))
+        if len(self.points) > PATH_MAX_POSES:
+            self.points = self.points[::2]
+
+    def message(self, t: float, frame: str) -> PosesInFrame:
+        return PosesInFrame(timestamp=stamp(t), frame_id=frame,
+                            poses=[pose3(x, y, yaw) for x, y, yaw in self.points])
+
+
+class FoxglovePublisher:
+    """Publishes a run on the channels of ``context`` (one per :data:`TOPICS` entry).
+
+    The last message of each latched topic is kept; :meth:`republish_latched` sends
+    them again, for a client that subscribed late.
+    """
+
+    def __init__(self, context: foxglove.Context):
+        self.channels: dict[str, foxglove.Channel] = {}
+        for topic in TOPICS:
+            if isinstance(topic.schema, foxglove.Schema):
+                ch = foxglove.Channel(topic.name, schema=topic.schema, message_encoding="json",
+                                      context=context)
+            else:
+                ch = foxglove.Channel(topic.name, schema=topic.schema.get_schema(),
+                                      message_encoding="protobuf", context=context)
+            self.channels[topic.name] = ch
+        self.latched: dict[str, tuple[bytes, int]] = {}
+        self._reset()
+
+    def _reset(self) -> None:
+        self.world = None
+        self._grid: OccupancyGrid | None = None
+        self._next_map = self._next_path = 0.0
+        self._path, self._true_path = _Path(), _Path()
+        self._status: str | None = None
+        self._bumps: list[tuple[float, float, bool]] = []
+        self._last_contact: dict[int, float] = {}
+
+    def log(self, topic: str, msg, t: float) -> None:
+        """Log ``msg`` (a foxglove message, a JSON dict or bytes) at sim time ``t``."""
+        ch = self.channels[topic]
+        if isinstance(msg, dict):
+            ch.log(msg, log_time=ns(t))
+            return
+        data = msg if isinstance(msg, bytes) else msg.encode()
+        if topic in LATCHED:
+            self.latched[topic] = (data, ns(t))
+        ch.log(data, log_time=ns(t))
+
+    def wanted(self, topic: str) -> bool:
+        """Whether anyone listens: latched topics are always built, others on demand."""
+        return topic in LATCHED or self.channels[topic].has_sinks()
+
+    def republish_latched(self) -> None:
+        for topic, (data, t_ns) in list(self.latched.items()):
+            self.channels[topic].log(data, log_time=t_ns)
+
+    def text(self, t: float, message: str, level: LogLevel = LogLevel.Info) -> None:
+        if self.wanted("/log"):
+            self.log("/log", Log(timestamp=stamp(t), level=level, message=message,
+                                 name="turtlescout"), t)
+
+    # -- RunObserver ----------------------------------------------------------------------
+
+    def on_start(self, config: RunConfig) -> None:
+        self._reset()
+        self.world = world = config.world
+        s = world.start
+        self.log("/tf_static", FrameTransforms(transforms=[
+            transform(0.0, WORLD, MAP, s.x, s.y, s.yaw),
+            transform(0.0, BASE, "camera_depth_frame", tb.SCAN_OFFSET_X, 0.0, 0.0,
+                      tb.SCAN_HEIGHT),
+        ]), 0.0)
+        self.log("/truth/arena", arena_scene(world), 0.0)
+        self.log("/robot", robot_scene(), 0.0)
+        self.log("/bumps", SceneUpdate(), 0.0)
+        self.text(0.0, f"start: {config.controller} on {world.name or world.source} "
+                       f"({config.mapper} mapper, {config.odometry_noise} odometry, "
+                       f"seed {config.seed})")
+
+    def on_step(self, frame: StepFrame) -> None:
+        t, obs, truth = frame.time, frame.observation, frame.truth
+        odom = obs.odom
+        pose = obs.pose
+        in_map = (pose.x, pose.y, pose.yaw) if pose else (odom.x, odom.y, odom.yaw)
+        odom3 = (odom.x, odom.y, odom.yaw)
+        if self.wanted("/tf"):
+            mx, my, myaw = compose(in_map, invert(odom3))
+            self.log("/tf", transform(t, MAP, ODOM, mx, my, myaw), t)
+            self.log("/tf", transform(t, ODOM, BASE, *odom3), t)
+        if obs.scan is not None and self.wanted("/scan"):
+            scan = obs.scan
+            # Ranges on a 1/1024 m grid: the doubles then compress ~9x in an MCAP.
+            q = np.round(scan.ranges * RANGE_QUANTUM) / RANGE_QUANTUM
+            ranges = np.where(np.isnan(q), np.inf, q).tolist()
+            self.log("/scan", LaserScan(timestamp=stamp(t), frame_id=scan.frame_id,
+                                        pose=pose3(0.0, 0.0), start_angle=scan.angle_min,
+                                        end_angle=scan.angle_max, ranges=ranges), t)
+        if self.wanted("/pose"):
+            self.log("/pose", PoseInFrame(timestamp=stamp(t), frame_id=MAP,
+                                          pose=pose3(*in_map)), t)
+        if self.wanted("/truth/pose"):
+            self.log("/truth/pose", PoseInFrame(timestamp=stamp(t), frame_id=WORLD,
+                                                pose=pose3(truth.x, truth.y, truth.yaw)), t)
+        if self.wanted("/cmd_vel"):
+            self.log("/cmd_vel", {"linear_x": frame.command.linear_x,
+                                  "angular_z": frame.command.angular_z}, t)
+        if frame.coverage is not None and self.wanted("/coverage"):
+            self.log("/coverage", {"coverage": frame.coverage}, t)
+        self._path.add(*in_map)
+        self._true_path.add(truth.x, truth.y, truth.yaw)
+        if t >= self._next_path - 1e-9:
+            self._next_path = t + PATH_PERIOD_S
+            self._publish_paths(t)
+        if obs.map is not None and obs.map is not self._grid and t >= self._next_map - 1e-9:
+            self._grid = obs.map
+            self._next_map = t + MAP_PERIOD_S
+            self.log("/map", grid_message(obs.map, t), t)
+        if frame.controller_status != self._status:
+            self._status = frame.controller_status
+            if self._status is not None:
+                self.text(t, self._status)
+        self._watch_contacts(t, truth)
+
+    def on_end(self, record: RunRecord) -> None:
+        t = record.sim_time_s
+        if record.final_map is not None:
+            self.log("/map", grid_message(record.final_map, t), t)
+        self._publish_paths(t)
+        m = record.metrics
+        level = LogLevel.Info if record.status == "completed" else LogLevel.Warning
+        self.text(t, f"end: {record.status}, coverage {100 * m.get('coverage', 0):.1f}%, "
+                     f"{m.get('visible_collisions', 0)} collisions, "
+                     f"{m.get('invisible_bumps', 0)} low-wall bumps", level)
+
+    def _publish_paths(self, t: float) -> None:
+        self.log("/path", self._path.message(t, MAP), t)
+        self.log("/truth/path", self._true_path.message(t, WORLD), t)
+
+    def _watch_contacts(self, t: float, truth) -> None:
+        """Bump marks: a new contact episode with an obstacle, as the referee counts them."""
+        new = False
+        for c in truth.contacts:
+            if t - self._last_contact.get(c.obstacle, -math.inf) > EPISODE_GAP_S:
+                ob = self.world.obstacles[c.obstacle]
+                self._bumps.append((c.x, c.y, ob.visible))
+                what = "collision with" if ob.visible else "bumped low wall"
+                self.text(t, f"{what} {ob.name or f'obstacle {c.obstacle}'}",
+                          LogLevel.Warning)
+                new = True
+            self._last_contact[c.obstacle] = t
+        if new:
+            spheres = [SpherePrimitive(pose=pose3(x, y, 0.0, 0.1),
+                                       size=Vector3(x=0.1, y=0.1, z=0.1),
+                                       color=COLLISION if visible else BUMP)
+                       for x, y, visible in self._bumps]
+            self.log("/bumps", SceneUpdate(entities=[SceneEntity(
+                timestamp=stamp(t), frame_id=WORLD, id="bumps", spheres=spheres)]), t)
+
+
+# -- the live server -------------------------------------------------------------------------
+
+
+class _Listener:
+    """Sets ``flag`` when a client subscribes (called on the server's thread)."""
+
+    def __init__(self, flag: threading.Event):
+        self.flag = flag
+
+    def on_subscribe(self, client, channel) -> None:
+        self.flag.set()
+
+
+def start_live_server(host: str, port: int, context: foxglove.Context,
+                      flag: threading.Event) -> WebSocketServer:
+    """Start a Foxglove WebSocket server, or fail with a one-line :class:`InputError`."""
+    try:
+        return foxglove.start_server(
+            name="turtlescout", host=host, port=port, context=context,
+            capabilities=[Capability.Time], server_listener=_Listener(flag),
+            message_backlog_size=BACKLOG,
+        )
+    except (RuntimeError, OSError) as exc:
+        raise InputError(f"--live: cannot serve on {host}:{port}: "
+                         f"{str(exc).removeprefix('FoxgloveError: ')}") from None
+
+
+def announce_link(server: WebSocketServer, host: str) -> str:
+    """The line telling where to point Foxglove."""
+    url = f"ws://{host}:{server.port}"
+    app = server.app_url() or ""
+    return f"live view: open {app} (Foxglove, Open connection, {url})"
+
+
+def stderr_line(line: str) -> None:
+    print(line, file=sys.stderr, flush=True)
+
+
+class LiveObserver:
+    """Streams a run to Foxglove over WebSocket. The server starts at construction.
+
+    Logging never blocks: the server queues :data:`BACKLOG` messages per client and
+    drops the oldest for a slow one, so no client can stall the run.
+    """
+
+    def __init__(self, host: str = "127.0.0.1", port: int = 8765,
+                 announce: Callable[[str], None] = stderr_line):
+        self.context = foxglove.Context()
+        self._subscribed = threading.Event()
+        self.server = start_live_server(host, port, self.context, self._subscribed)
+        self.port = self.server.port
+        self.publisher = FoxglovePublisher(self.context)
+        announce(announce_link(self.server, host))
+
+    def on_start(self, config: RunConfig) -> None:
+        self.publisher.on_start(config)
+
+    def on_step(self, frame: StepFrame) -> None:
+        if self._subscribed.is_set():
+            self._subscribed.clear()
+            self.publisher.republish_latched()
+        self.publisher.on_step(frame)
+        self.server.broadcast_time(ns(frame.time))
+
+    def on_end(self, record: RunRecord) -> None:
+        try:
+            self.publisher.on_end(record)
+            self.server.broadcast_time(ns(record.sim_time_s))
+        finally:
+            self.server.stop()
+
+
+# -- pacing -----------------------------------------------------------------------------------
+
+
+def parse_speed(text: str) -> float | None:
+    """``--speed``: a positive factor of real time, or ``max`` (None: unpaced)."""
+    if text.strip().lower() == "max":
+        return None
+    try:
+        value = float(text)
+    except ValueError:
+        value = math.nan
+    if not (math.isfinite(value) and value > 0):
+        raise InputError(f"--speed: expected a positive number or 'max', got '{text}'")
+    return value
+
+
+class Pacer:
+    """Sleeps in ``on_step`` so that simulated time runs ``speed`` times wall time.
+
+    A run that falls more than :attr:`max_lag_s` behind (a slow machine) is not made
+    to sprint: the reference moves on.
+    """
+
+    max_lag_s = 0.5
+
+    def __init__(self, speed: float):
+        self.speed = speed
+        self._ref: tuple[float, float] | None = None
+
+    def on_start(self, config: RunConfig) -> None:
+        self._ref = None
+
+    def on_step(self, frame: StepFrame) -> None:
+        self.wait_until(frame.time)
+
+    def wait_until(self, sim_time: float) -> None:
+        now = time.perf_counter()
+        if self._ref is None:
+            self._ref = (now, sim_time)
+            return
+        wall0, sim0 = self._ref
+        ahead = wall0 + (sim_time - sim0) / self.speed - now
+        if ahead > 0:
+            time.sleep(ahead)
+        elif ahead < -self.max_lag_s:
+            self._ref = (now, sim_time)
+
+    def on_end(self, record: RunRecord) -> None:
+        pass
