@@ -162,13 +162,16 @@ def test_goal_does_not_flip_flop_between_two_equal_frontiers(monkeypatch):
 
 
 def test_low_wall_across_a_passage_is_bumped_marked_and_planned_around(monkeypatch):
-    # A tall divider with two doors; a low brick wall closes the upper door.
+    # A tall divider at x = 0 with two doors; a low brick wall closes the upper one. Behind
+    # it, a second wall at x = 1.2 hides the far strip, which can only be seen from inside.
     divider = (box(0.0, 2.4, 0.16, 1.2), box(0.0, 0.0, 0.16, 2.4), box(0.0, -2.4, 0.16, 1.2))
+    hiding = (box(1.2, -0.4, 0.16, 5.2),)
     brick = box(0.0, 1.5, 0.2, 0.6, h=0.2, name="brick")
-    world = World((*walls(), *divider, brick), Pose2D(-1.8, 1.5, 0.0), name="low door")
-    record, frames, controller = explore(world, 400.0, monkeypatch)
+    world = World((*walls(), *divider, *hiding, brick), Pose2D(-1.8, 1.5, 0.0),
+                  name="low door")
+    record, frames, controller = explore(world, 600.0, monkeypatch)
     m = record.metrics
     assert 1 <= m["invisible_bumps"] <= 3
-    assert m["coverage"] > 0.97  # the far side was reached through the lower door
-    assert any(f.truth.x > 0.5 for f in frames)
+    assert any(f.truth.x > 0.3 for f in frames)  # went through, by the open door
+    assert m["coverage"] > 0.97
     assert_finished_and_still(frames, controller)

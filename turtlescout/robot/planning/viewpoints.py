@@ -30,7 +30,7 @@ from turtlescout.robot.planning.travel_time import TravelTimes
 @dataclass(frozen=True)
 class ViewpointParams:
     lattice: int = 4  # candidate spacing, cells
-    max_candidates: int = 250  # nearest by travel time
+    max_candidates: int = 250  # the lattice is coarsened beyond this
     n_rays: int = 72
     area_per_second: float = 0.05  # lambda, m² per s
     min_gain: float = 0.06  # m², below this a view is not worth it
@@ -58,10 +58,11 @@ def candidate_cells(
     keep: list[tuple[float, float]] | None = None,
     max_range: float = tb.SCAN_RANGE_MAX,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Reachable lattice cells within scan range of a frontier, nearest first.
+    """Reachable lattice cells within scan range of a frontier.
 
-    The lattice is fixed to the map grid, so candidates stay put as the map grows;
-    the cells of the map-frame points ``keep`` (the current goal) are always included.
+    The lattice is fixed to the map grid, so candidates stay put as the map grows, and
+    is coarsened until at most ``max_candidates`` remain; the start and the cells of
+    the map-frame points ``keep`` (the current goal) are always included.
     """
     g = costmap.grid
     h, w = costmap.shape
@@ -72,17 +73,21 @@ def candidate_cells(
         return np.zeros(0, int), np.zeros(0, int)
     to_frontier = ndimage.distance_transform_edt(~frontier) * g.resolution
     ii, jj = np.mgrid[:h, :w]
-    n = params.lattice
-    lattice = ((ii + costmap.i0) % n == 0) & ((jj + costmap.j0) % n == 0)
     must = np.zeros((h, w), dtype=bool)
     for cell in [times.start] + [costmap.cell(x, y) for x, y in keep or []]:
         if costmap.inside(*cell):
             must[cell] = True
     near = reachable & (to_frontier <= max_range)
-    rows, cols = np.nonzero(near & lattice & ~must)
-    order = np.argsort(times.seconds[rows, cols], kind="stable")[: params.max_candidates]
+    # The coarsest lattice needed to stay within max_candidates, spread evenly.
+    n = params.lattice
+    while True:
+        lattice = ((ii + costmap.i0) % n == 0) & ((jj + costmap.j0) % n == 0)
+        rows, cols = np.nonzero(near & lattice & ~must)
+        if len(rows) <= params.max_candidates:
+            break
+        n += 2
     must_rows, must_cols = np.nonzero(near & must)
-    return np.concatenate([must_rows, rows[order]]), np.concatenate([must_cols, cols[order]])
+    return np.concatenate([must_rows, rows]), np.concatenate([must_cols, cols])
 
 
 def rank_viewpoints(

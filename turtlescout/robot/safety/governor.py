@@ -11,6 +11,14 @@ It keeps the contest's speed rules using only the robot's own data:
 * zero from the time limit on.
 
 The margin covers braking, the referee's 0.25 s speed smoothing and small pose errors.
+
+Low walls are the catch: the scan never sees them, so the robot's own data cannot
+show one until a bumper touches it, and the rules count obstacles of any height.
+With ``hidden_low_walls=True`` (the default, "strict") the governor assumes one may
+hide on any floor the robot has not driven over, which within the 0.3 m band around
+a moving body means everywhere: the robot keeps to ``near_speed``. With ``False``
+("scan") it trusts what it has seen and drives up to ``max_speed``; only the first
+approach to an undiscovered low wall can then break the near-obstacle rule.
 """
 
 from __future__ import annotations
@@ -34,6 +42,7 @@ class GovernorConfig:
     margin: float = 0.12
     time_limit_s: float = tb.TIME_LIMIT_S
     bump_memory: int = 200  # bump points kept, oldest dropped first
+    hidden_low_walls: bool = True  # assume unseen low walls anywhere (see the module doc)
 
     @property
     def near_distance(self) -> float:
@@ -66,6 +75,8 @@ class SpeedGovernor:
         if obs.time >= cfg.time_limit_s - 1e-9:
             return GovernorDecision(Twist(0.0, 0.0), False, "time limit")
         near, reason = self.obstacle_near(obs)
+        if not near and cfg.hidden_low_walls:
+            near, reason = True, "floor not seen"
         limit = cfg.near_speed if near else cfg.max_speed
         linear = min(max(cmd.linear_x, -limit), limit)
         return GovernorDecision(Twist(linear, cmd.angular_z), near, reason)
