@@ -73,7 +73,7 @@ def test_recording_holds_every_channel_with_plausible_counts_in_time_order(recor
         len(grid["data"]) // grid["row_stride"])
     logs = [ProtoSchema(schemas["/log"].data).decode("foxglove.Log", d)["message"]
             for topic, _, _, d in msgs if topic == "/log"]
-    assert logs[0].startswith("start: wander") and logs[-1].startswith("end: completed")
+    assert logs[0].startswith("start: frontier") and logs[-1].startswith("end: completed")
     cmd = json.loads(next(d for topic, _, _, d in msgs if topic == "/cmd_vel"))
     assert set(cmd) == {"linear_x", "angular_z"}
 

@@ -19,7 +19,9 @@ from turtlescout.errors import InputError
 
 
 def register(sub) -> None:
+    from turtlescout.contest.runner import GOVERNOR_MODES
     from turtlescout.robot.controllers.base import DEFAULT_CONTROLLER
+    from turtlescout.robot.mapping.base import DEFAULT_MAPPER
     from turtlescout.sim.odometry import NOISE_PROFILES
 
     run = sub.add_parser("run", help="play one contest and write its report")
@@ -29,11 +31,15 @@ def register(sub) -> None:
                        help="a generated arena (default 0)")
     run.add_argument("--controller", default=DEFAULT_CONTROLLER,
                      help=f"built-in name or module:Class (default {DEFAULT_CONTROLLER})")
-    run.add_argument("--mapper", default="odometry", help="mapper (default odometry)")
+    run.add_argument("--mapper", default=DEFAULT_MAPPER, help=f"mapper (default {DEFAULT_MAPPER})")
     run.add_argument("--odometry-noise", default="gazebo", choices=list(NOISE_PROFILES),
                      help="odometry noise profile (default gazebo)")
     run.add_argument("--scan-noise", type=float, default=0.0, metavar="STD",
                      help="Gaussian range noise of the scan, m (default 0)")
+    run.add_argument("--governor", default="strict", choices=GOVERNOR_MODES,
+                     help="speed governor: strict (default; unseen low walls may hide "
+                          "anywhere, so 0.1 m/s), scan (trust the robot's data, up to "
+                          "0.25 m/s) or off")
     run.add_argument("--seed", type=non_negative_int, default=0, help="run seed (default 0)")
     run.add_argument("--time-limit", type=positive_float, default=tb.TIME_LIMIT_S, metavar="S",
                      help=f"contest length in sim seconds (default {tb.TIME_LIMIT_S:.0f})")
@@ -108,7 +114,7 @@ def cmd_run(args) -> int:
     config = RunConfig(
         world=world, controller=args.controller, mapper=args.mapper,
         odometry_noise=args.odometry_noise, seed=args.seed, time_limit_s=args.time_limit,
-        scan_noise_std=args.scan_noise,
+        scan_noise_std=args.scan_noise, governor=args.governor,
     )
     bar = None if args.quiet else _progress_bar(args.time_limit)
     rec = None

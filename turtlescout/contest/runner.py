@@ -18,15 +18,20 @@ from turtlescout import turtlebot2 as tb
 from turtlescout.contest.observers import ObserverGroup, RunObserver, StepFrame, controller_status
 from turtlescout.contest.referee import Referee, RefereeConfig
 from turtlescout.contest.scoring import Scorer, first_time_reaching
+from turtlescout.errors import InputError
 from turtlescout.msgs import OccupancyGrid, Twist
 from turtlescout.outputs.replay_data import ReplayData, ReplayRecorder
-from turtlescout.robot.controllers.base import ControllerInfo, load_controller
-from turtlescout.robot.mapping.base import make_mapper
+from turtlescout.robot.controllers.base import DEFAULT_CONTROLLER, ControllerInfo, load_controller
+from turtlescout.robot.mapping.base import DEFAULT_MAPPER, make_mapper
+from turtlescout.robot.safety.governor import GovernorConfig, SpeedGovernor
 from turtlescout.robot.stack import ControllerError, RobotStack
 from turtlescout.sim.simulator import SimConfig, Simulator
 from turtlescout.world.model import World
 
 CONTROL_PERIOD_S = 1.0 / tb.CONTROL_RATE_HZ
+# strict: assume unseen low walls anywhere (0.1 m/s); scan: trust the robot's own data
+# (up to 0.25 m/s); off: no governor. See turtlescout.robot.safety.governor.
+GOVERNOR_MODES = ("strict", "scan", "off")
 COVERAGE_PERIOD_S = 1.0
 AFTER_LIMIT_S = 2.0  # keep simulating this long after the stop, to see if it still moves
 
@@ -36,12 +41,13 @@ class RunConfig:
     """What to play. ``controller`` is a built-in name or ``module:Class``."""
 
     world: World
-    controller: str = "wander"
-    mapper: str = "odometry"
+    controller: str = DEFAULT_CONTROLLER
+    mapper: str = DEFAULT_MAPPER
     odometry_noise: str = "gazebo"
     seed: int = 0
     time_limit_s: float = tb.TIME_LIMIT_S
     scan_noise_std: float = 0.0
+    governor: str = "strict"  # strict, scan or off; see GOVERNOR_MODES
     referee: RefereeConfig | None = None
 
 
@@ -63,6 +69,7 @@ class RunRecord:
     scorer: Scorer | None = None
     metrics: dict = field(default_factory=dict)
     replay: ReplayData | None = None  # what report.html animates
+    explored_at_s: float | None = None  # when the controller declared the arena explored
 
 
 # All poses in the world frame; odometry and the estimate placed there by the start pose.
@@ -107,7 +114,7 @@ def play(
     watchers = ObserverGroup([recorder, *(observers or [])])
     try:
         watchers.on_start(config)
-        stack = RobotStack(controller, mapper, info)
+        stack = RobotStack(controller, mapper, info, make_governor(config))
         _loop(sim, stack, rec, progress, watchers, start_wall)
         rec.status = "completed"
     except ControllerError as exc:
@@ -124,11 +131,35 @@ def play(
         rec.sim_time_s = min(sim.time, config.time_limit_s)
         rec.wall_time_s = time.perf_counter() - start_wall
         rec.final_map = mapper.grid()
+        rec.explored_at_s = getattr(controller, "explored_at_s", None)
         rec.metrics = compute_metrics(rec)
         with _ignore_interrupt():
             watchers.on_end(rec)
         rec.replay = recorder.data
     return rec
+
+
+def make_governor(config: RunConfig) -> SpeedGovernor | bool:
+    """The speed governor of a run, from ``config.governor``."""
+    if config.governor not in GOVERNOR_MODES:
+        raise InputError(f"--governor: unknown mode '{config.governor}' "
+                         f"(expected {', '.join(GOVERNOR_MODES)})")
+    if config.governor == "off":
+        return False
+    return SpeedGovernor(GovernorConfig(time_limit_s=config.time_limit_s,
+                                        hidden_low_walls=config.governor == "strict"))
+
+
+def pose_errors(trajectory: list[tuple[float, ...]]) -> tuple[float | None, float | None]:
+    """RMS and final distance between the estimated and the true position (m)."""
+    traj = np.asarray(trajectory, dtype=float).reshape(-1, len(TRAJECTORY_COLUMNS))
+    if len(traj) == 0:
+        return None, None
+    err = np.hypot(traj[:, 7] - traj[:, 1], traj[:, 8] - traj[:, 2])
+    err = err[np.isfinite(err)]
+    if len(err) == 0:
+        return None, None
+    return float(np.sqrt(np.mean(err**2))), float(err[-1])
 
 
 class _ignore_interrupt:
@@ -218,7 +249,12 @@ def compute_metrics(rec: RunRecord) -> dict:
         "t95_s": first_time_reaching(cov_t, cov, 0.95),
         "t99_s": first_time_reaching(cov_t, cov, 0.99),
         "map_accuracy": _none_if_nan(round(accuracy, 4) if math.isfinite(accuracy) else accuracy),
+        "governor": cfg.governor,
+        "explored_at_s": None if rec.explored_at_s is None else round(rec.explored_at_s, 2),
     }
+    rmse, final = pose_errors(rec.trajectory)
+    metrics["pose_rmse_m"] = None if rmse is None else round(rmse, 4)
+    metrics["final_pose_error_m"] = None if final is None else round(final, 4)
     metrics.update(rec.referee.summary())
     metrics["bumps"] = [
         {"t": round(b.time, 2), "x": round(b.x, 3), "y": round(b.y, 3), "obstacle": b.obstacle,

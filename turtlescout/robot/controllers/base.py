@@ -39,7 +39,7 @@ CONTROLLERS = {
     "team7": "turtlescout.robot.controllers.team7:Team7",
     "frontier": "turtlescout.robot.controllers.frontier:Frontier",
 }
-DEFAULT_CONTROLLER = "wander"
+DEFAULT_CONTROLLER = "frontier"
 
 
 def load_controller(spec: str) -> Controller:

@@ -33,6 +33,9 @@ def _odometry_mapper(seed: int) -> Mapper:
 MAPPERS = {"odometry": _odometry_mapper}
 
 
+DEFAULT_MAPPER = "odometry"
+
+
 def make_mapper(name: str, seed: int = 0) -> Mapper:
     """Create a mapper by name, or fail with a one-line error."""
     try:
