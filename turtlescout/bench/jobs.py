@@ -1,0 +1,233 @@
+"""Sweep jobs: picklable descriptions of one contest each, their keys, and running one.
+
+A :class:`Job` holds no simulator state, only what a worker needs to build the arena
+and play: a generated arena's seed, or a world file's text, plus the run settings.
+Its :attr:`Job.key` names it in ``results.jsonl``; a rerun skips keys already there.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import itertools
+import math
+import traceback
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from turtlescout.errors import InputError
+
+COMPLETED = "completed"
+TIMEOUT = "timeout"
+WORKER_DIED = "worker-died"
+INTERRUPTED = "interrupted"  # never recorded: such a job is run again
+WORLD_SUFFIXES = (".yaml", ".yml")
+
+
+@dataclass(frozen=True)
+class Arena:
+    """Where a job plays: a generated arena (``seed``) or a world file (``world_text``).
+
+    Attributes
+    ----------
+    label : str
+        For people: ``arena-seed 3`` or the world file's path as given.
+    key : str
+        For resuming: ``arena-seed=3`` or ``world=NAME@SHA`` (file name and the first
+        12 hex digits of the SHA-1 of its contents, so an edited file is played anew).
+    seed : int or None
+        The generator seed of a generated arena.
+    world_text : str or None
+        A world file's YAML, parsed again by the worker (no shared file system needed).
+    """
+
+    label: str
+    key: str
+    seed: int | None = None
+    world_text: str | None = None
+
+    def build(self):
+        """The :class:`~turtlescout.world.model.World` (done by the worker)."""
+        if self.seed is not None:
+            from turtlescout.world.generator import generate_arena
+
+            return generate_arena(self.seed)
+        import yaml
+
+        from turtlescout.world.files import parse_world
+
+        return parse_world(yaml.safe_load(self.world_text or ""), self.label)
+
+
+@dataclass(frozen=True)
+class Job:
+    """One contest of a sweep."""
+
+    arena: Arena
+    controller: str
+    mapper: str = "odometry"
+    odometry_noise: str = "gazebo"
+    seed: int = 0
+    time_limit_s: float = 900.0
+
+    @property
+    def key(self) -> str:
+        """A stable, readable identity, e.g. ``arena-seed=3 controller=wander ... seed=0``."""
+        return (
+            f"{self.arena.key} controller={self.controller} mapper={self.mapper} "
+            f"odometry-noise={self.odometry_noise} seed={self.seed} "
+            f"time-limit={self.time_limit_s:g}"
+        )
+
+    def fields(self) -> dict[str, Any]:
+        """The job's description as the first fields of its ``results.jsonl`` row."""
+        return {
+            "key": self.key,
+            "arena": self.arena.label,
+            "controller": self.controller,
+            "mapper": self.mapper,
+            "odometry_noise": self.odometry_noise,
+            "seed": self.seed,
+            "time_limit_s": self.time_limit_s,
+        }
+
+
+def generated_arena(seed: int) -> Arena:
+    """The generated arena of ``seed``."""
+    return Arena(label=f"arena-seed {seed}", key=f"arena-seed={seed}", seed=seed)
+
+
+def world_file_arenas(paths: list[str]) -> list[Arena]:
+    """Arenas from world files and folders of them (``*.yaml``, ``*.yml``, sorted).
+
+    Every file is loaded once here so that a bad one fails before any work.
+
+    Raises
+    ------
+    InputError
+        A missing path, an empty folder or an invalid world file.
+    """
+    from turtlescout.world.files import load_world
+
+    arenas = []
+    for given in paths:
+        path = Path(given)
+        if path.is_dir():
+            files = sorted(p for p in path.iterdir() if p.suffix in WORLD_SUFFIXES)
+            if not files:
+                raise InputError(f"--worlds: {given}: no world files (*.yaml) in the folder")
+        elif path.exists():
+            files = [path]
+        else:
+            raise InputError(f"--worlds: {given}: no such file or folder")
+        for file in files:
+            load_world(file)
+            text = file.read_text(encoding="utf-8")
+            digest = hashlib.sha1(text.encode()).hexdigest()[:12]
+            arenas.append(Arena(label=str(file), key=f"world={file.name}@{digest}",
+                                world_text=text))
+    return arenas
+
+
+def cross_product(
+    arenas: list[Arena],
+    controllers: list[str],
+    mappers: list[str],
+    noises: list[str],
+    seeds: list[int],
+    time_limit_s: float,
+) -> list[Job]:
+    """Every combination, arena-major: arenas x controllers x mappers x noises x seeds."""
+    return [
+        Job(arena, controller, mapper, noise, seed, time_limit_s)
+        for arena, controller, mapper, noise, seed in itertools.product(
+            arenas, controllers, mappers, noises, seeds
+        )
+    ]
+
+
+def parse_seed_range(text: str, flag: str) -> list[int]:
+    """``N``, ``N-M`` or a comma-separated list of those, as a list without repeats.
+
+    Raises
+    ------
+    InputError
+        ``--arena-seeds: expected N or N-M, got 'x'``.
+    """
+    seeds: list[int] = []
+    for part in text.split(","):
+        lo, dash, hi = part.strip().partition("-")
+        if not (lo.isdigit() and (hi.isdigit() if dash else True)):
+            raise InputError(f"{flag}: expected N or N-M, got {text!r}")
+        first, last = int(lo), int(hi) if dash else int(lo)
+        if last < first:
+            raise InputError(f"{flag}: expected N or N-M with N <= M, got {text!r}")
+        seeds += [s for s in range(first, last + 1) if s not in seeds]
+    return seeds
+
+
+def parse_names(text: str, flag: str) -> list[str]:
+    """A comma-separated list of names, without blanks and repeats."""
+    names = list(dict.fromkeys(n.strip() for n in text.split(",") if n.strip()))
+    if not names:
+        raise InputError(f"{flag}: expected one or more comma-separated names, got {text!r}")
+    return names
+
+
+def failure_row(job: Job, status: str, error: str) -> dict[str, Any]:
+    """The row of a job that produced no metrics (a timeout, a dead worker)."""
+    return {**job.fields(), "status": status, "error": error}
+
+
+def timeout_row(job: Job, timeout_s: float) -> dict[str, Any]:
+    return failure_row(job, TIMEOUT, f"exceeded the job timeout of {timeout_s:g} s wall time")
+
+
+def run_job(job: Job, runs_dir: str | None = None) -> dict[str, Any]:
+    """Build the arena, play the contest and return its ``results.jsonl`` row.
+
+    Never raises: a controller fault is in the row's ``status``/``error`` as
+    :func:`~turtlescout.contest.runner.play` reports it, and any other failure
+    (building the arena, say) becomes status ``crashed``. With ``runs_dir`` the
+    run's folder (metrics.json, map, trajectory, report.png) is also written there.
+    """
+    try:
+        from turtlescout.contest.runner import RunConfig, play, write_outputs
+
+        config = RunConfig(
+            world=job.arena.build(), controller=job.controller, mapper=job.mapper,
+            odometry_noise=job.odometry_noise, seed=job.seed, time_limit_s=job.time_limit_s,
+        )
+        rec = play(config)
+        row = {**job.fields(), **rec.metrics}
+        row["key"] = job.key
+        if rec.traceback:
+            row["traceback"] = rec.traceback
+        if runs_dir is not None:
+            write_outputs(rec, Path(runs_dir) / run_folder_name(job))
+        return clean_json(row)
+    except Exception as exc:
+        row = failure_row(job, "crashed", repr(exc))
+        row["traceback"] = traceback.format_exc()
+        return row
+
+
+def run_folder_name(job: Job) -> str:
+    """A file-system-safe folder name for a job's run folder (``--keep-runs``)."""
+    safe = "".join(c if c.isalnum() or c in "-=._@" else "_" for c in job.key.replace(" ", "__"))
+    return safe[:200]
+
+
+def clean_json(value: Any) -> Any:
+    """Plain JSON types: numpy scalars to Python, non-finite floats to None."""
+    if isinstance(value, dict):
+        return {str(k): clean_json(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [clean_json(v) for v in value]
+    if isinstance(value, np.generic):
+        value = value.item()
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    return value

@@ -1,0 +1,189 @@
+"""``turtlescout bench``: many contests in parallel (local processes or Dask), resumable.
+
+Exit codes: 0 the sweep is finished (failed jobs are results, not errors), 2 bad
+input, 130 stopped by SIGINT (Ctrl-C), 143 stopped by SIGTERM.
+"""
+
+from __future__ import annotations
+
+import argparse
+import signal
+import sys
+from pathlib import Path
+
+from turtlescout import turtlebot2 as tb
+from turtlescout.commands.common import EXIT_INTERRUPTED, positive_float
+from turtlescout.errors import InputError
+
+EXIT_TERMINATED = 128 + signal.SIGTERM  # 143
+MIN_DEFAULT_TIMEOUT_S = 60.0
+
+
+def positive_int(text: str) -> int:
+    value = int(text)
+    if value < 1:
+        raise argparse.ArgumentTypeError("must be >= 1")
+    return value
+
+
+def non_negative_float(text: str) -> float:
+    value = float(text)
+    if not value >= 0:
+        raise argparse.ArgumentTypeError("must be a number >= 0")
+    return value
+
+
+def register(sub) -> None:
+    from turtlescout.robot.controllers.base import DEFAULT_CONTROLLER
+
+    bench = sub.add_parser(
+        "bench", help="many contests in parallel, locally or on a Dask cluster",
+        description="Play arenas x controllers x seeds, record each job in DIR/results.jsonl, "
+                    "resume where a stopped sweep left off, and summarize.",
+    )
+    bench.add_argument("--arena-seeds", metavar="N-M",
+                       help="generated arenas: N, N-M or a comma-separated list of those")
+    bench.add_argument("--worlds", nargs="+", metavar="DIR_OR_FILE",
+                       help="world files, or folders of them (*.yaml)")
+    bench.add_argument("--controllers", default=DEFAULT_CONTROLLER, metavar="LIST",
+                       help="comma-separated built-in names or module:Class "
+                            f"(default {DEFAULT_CONTROLLER})")
+    bench.add_argument("--mapper", "--mappers", dest="mappers", default="odometry",
+                       metavar="LIST", help="comma-separated mappers (default odometry)")
+    bench.add_argument("--odometry-noise", default="gazebo", metavar="LIST",
+                       help="comma-separated odometry noise profiles (default gazebo)")
+    bench.add_argument("--time-limit", type=positive_float, default=tb.TIME_LIMIT_S,
+                       metavar="S", help=f"sim seconds per contest (default {tb.TIME_LIMIT_S:.0f})")
+    bench.add_argument("--seeds", default="0", metavar="N-M", help="run seeds (default 0)")
+    bench.add_argument("--workers", type=positive_int, default=None, metavar="N",
+                       help="local worker processes (default: the cores)")
+    bench.add_argument("--scheduler", metavar="tcp://HOST:PORT",
+                       help="run on this Dask distributed cluster instead")
+    bench.add_argument("--job-timeout", type=non_negative_float, default=None, metavar="S",
+                       help="wall seconds per job before it is recorded as timeout "
+                            "(default: the time limit, at least 60; 0: none)")
+    bench.add_argument("--keep-runs", action="store_true",
+                       help="also write every job's run folder (with report.png) to DIR/runs/")
+    bench.add_argument("--retry-failed", action="store_true",
+                       help="run again the jobs recorded as failed")
+    bench.add_argument("--quiet", action="store_true", help="no progress bar")
+    where = bench.add_mutually_exclusive_group()
+    where.add_argument("--out", type=Path, metavar="DIR", help="the sweep's folder")
+    where.add_argument("--report", type=Path, metavar="DIR",
+                       help="only rebuild DIR's summary from DIR/results.jsonl")
+    bench.set_defaults(func=cmd_bench)
+
+
+def cmd_bench(args) -> int:
+    if args.report is not None:
+        return _report(args.report)
+    if args.out is None:
+        raise InputError("--out: required (the sweep's folder), or --report DIR")
+    if args.out.exists() and not args.out.is_dir():
+        raise InputError(f"--out: {args.out}: exists and is not a folder")
+    if args.scheduler and args.workers:
+        raise InputError("--workers: not used with --scheduler (the cluster's workers run jobs)")
+    jobs = _jobs(args)
+    timeout = args.job_timeout
+    if timeout is None:
+        timeout = max(MIN_DEFAULT_TIMEOUT_S, args.time_limit)
+    return _sweep(args, jobs, timeout or None)
+
+
+def _jobs(args):
+    from turtlescout.bench.jobs import (
+        cross_product,
+        generated_arena,
+        parse_names,
+        parse_seed_range,
+        world_file_arenas,
+    )
+    from turtlescout.robot.controllers.base import load_controller
+    from turtlescout.robot.mapping.base import make_mapper
+    from turtlescout.sim.odometry import noise_profile
+
+    if args.arena_seeds is None and not args.worlds:
+        raise InputError("--arena-seeds or --worlds: give at least one arena")
+    arenas = []
+    if args.arena_seeds is not None:
+        arenas += [generated_arena(s) for s in parse_seed_range(args.arena_seeds,
+                                                                "--arena-seeds")]
+    if args.worlds:
+        arenas += world_file_arenas(args.worlds)
+    controllers = parse_names(args.controllers, "--controllers")
+    for spec in controllers:  # fail fast, before any work, on a bad name
+        try:
+            load_controller(spec)
+        except InputError as exc:
+            raise InputError(str(exc).replace("--controller:", "--controllers:", 1)) from None
+    mappers = parse_names(args.mappers, "--mapper")
+    for name in mappers:
+        make_mapper(name)
+    noises = parse_names(args.odometry_noise, "--odometry-noise")
+    for name in noises:
+        noise_profile(name)
+    seeds = parse_seed_range(args.seeds, "--seeds")
+    return cross_product(arenas, controllers, mappers, noises, seeds, args.time_limit)
+
+
+def _sweep(args, jobs, timeout: float | None) -> int:
+    from turtlescout.bench.results import RESULTS_FILE, read_results
+    from turtlescout.bench.summary import write_summary
+    from turtlescout.bench.sweep import default_workers, pending_jobs, run_sweep
+
+    client, owned = None, False
+    if args.scheduler:
+        from turtlescout.bench.dask_backend import connect
+
+        client, owned = connect(args.scheduler)
+    try:
+        todo = len(pending_jobs(jobs, args.out, args.retry_failed))
+        where = (f"the Dask cluster at {args.scheduler}" if client is not None
+                 else _count(min(args.workers or default_workers(), max(todo, 1)),
+                             "local worker"))
+        print(f"bench: {_count(len(jobs), 'job')}, {len(jobs) - todo} already in "
+              f"{args.out / RESULTS_FILE}, {todo} to run on {where}", file=sys.stderr)
+        outcome = run_sweep(
+            jobs, args.out, workers=args.workers, scheduler=client, job_timeout_s=timeout,
+            keep_runs=args.keep_runs, retry_failed=args.retry_failed, progress=not args.quiet,
+        )
+    finally:
+        if owned:
+            client.close()
+    if not outcome.finished:
+        print(f"turtlescout: stopped: {outcome.done_before + outcome.recorded} of "
+              f"{outcome.total} jobs recorded in {args.out / RESULTS_FILE}; run the same "
+              "command again to finish", file=sys.stderr)
+        return EXIT_TERMINATED if outcome.stopped_by == signal.SIGTERM else EXIT_INTERRUPTED
+    results = read_results(args.out / RESULTS_FILE)
+    _print_summary(write_summary(results.rows, args.out), args.out)
+    return 0
+
+
+def _count(n: int, what: str) -> str:
+    return f"{n} {what}" + ("" if n == 1 else "s")
+
+
+def _report(folder: Path) -> int:
+    from turtlescout.bench.results import RESULTS_FILE, read_results
+    from turtlescout.bench.summary import write_summary
+
+    path = folder / RESULTS_FILE
+    if not path.is_file():
+        raise InputError(f"--report: {path}: file not found")
+    results = read_results(path)
+    if not results.rows:
+        raise InputError(f"--report: {path}: no results in it")
+    if results.unreadable_lines:
+        print(f"turtlescout: warning: {path}: ignored {results.unreadable_lines} "
+              "unreadable line(s)", file=sys.stderr)
+    _print_summary(write_summary(results.rows, folder), folder)
+    return 0
+
+
+def _print_summary(summary, folder: Path) -> None:
+    from turtlescout.bench.summary import SUMMARY_FILES, markdown_table, overview
+
+    print(f"{overview(summary)}:")
+    print(markdown_table(summary))
+    print("wrote " + ", ".join(str(folder / name) for name in SUMMARY_FILES))
