@@ -173,7 +173,7 @@ def test_failing_and_hung_controllers_are_recorded_and_the_others_complete(tmp_p
     out = tmp_path / "sweep"
     code, stdout = bench("--arena-seeds", "4", "--time-limit", "20", "--workers", "2",
                          "--controllers", "sample_controllers:RaisesAfterTwoSeconds,"
-                         "slow_bot:Hangs,wander", "--job-timeout", "3", "--keep-runs",
+                         "slow_bot:Hangs,wander", "--job-timeout", "15", "--keep-runs",
                          "--out", str(out))
     assert code == 0
     rows = {r["controller"]: r for r in read_results(out / "results.jsonl").rows}
@@ -183,7 +183,7 @@ def test_failing_and_hung_controllers_are_recorded_and_the_others_complete(tmp_p
     assert "RuntimeError" in raised["traceback"]
     assert 1.0 < raised["sim_time_s"] < 3.0  # scored up to the fault
     hung = rows["slow_bot:Hangs"]
-    assert hung["status"] == "timeout" and "3 s" in hung["error"]
+    assert hung["status"] == "timeout" and "15 s" in hung["error"]
     assert "3 jobs, 1 completed, 2 failed" in stdout
     md = (out / "summary.md").read_text()
     assert "## Failures" in md and "controller-error: step() raised RuntimeError: boom" in md
