@@ -110,6 +110,7 @@ class Frontier:
         self._look_known = 0
         self._turn_sign = 1.0
         self._goal_since = 0.0
+        self._costmap = None
 
     # -- helpers
     def _enter(self, state: State, now: float, status: str | None = None) -> None:
@@ -142,6 +143,7 @@ class Frontier:
         x, y, yaw = self._pose(obs)
         bumps = np.asarray(self.bumps) if self.bumps else None
         cm = build_costmap(obs.map, bumps, (x, y), self.params.costmap)
+        self._costmap = cm
         times = TravelTimes(cm, cm.cell(x, y))
         self._expire_blacklist(obs.map)
         excluded = [(b.x, b.y, self.params.blacklist_radius) for b in self.blacklist]
@@ -247,8 +249,21 @@ class Frontier:
             self._turn_sign = -self._turn_sign
             self._enter(State.RECOVER, now, "recover: no progress")
             return self._do_recover(obs)
-        cmd, _ = pursue(self.path, x, y, yaw, p.lookahead, p.speed)
+        cmd, _ = pursue(self.path, x, y, yaw, p.lookahead, p.speed,
+                        segment_clear=self._segment_clear)
         return cmd
+
+    def _segment_clear(self, x0: float, y0: float, x1: float, y1: float) -> bool:
+        """Whether the straight line stays on traversable cells of the last costmap."""
+        cm = self._costmap
+        if cm is None:
+            return True
+        n = max(2, int(math.hypot(x1 - x0, y1 - y0) / (0.5 * cm.grid.resolution)) + 1)
+        for t in np.linspace(0.0, 1.0, n)[1:]:
+            i, j = cm.cell(x0 + t * (x1 - x0), y0 + t * (y1 - y0))
+            if not (cm.inside(i, j) and cm.traversable[i, j]):
+                return False
+        return True
 
     def _do_look(self, obs: Observation) -> Twist:
         p = self.params

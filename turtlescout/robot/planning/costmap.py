@@ -1,9 +1,11 @@
 """A robot-inflated costmap over the known part of the robot's map.
 
-Cells are traversable when known free and farther than ``inflation`` from every
-occupied cell. Each traversable cell carries the time per metre to cross it: the
-governor holds the robot to 0.1 m/s near obstacles and 0.25 m/s elsewhere, so
-travel time, not length, is what paths minimise.
+Cells are traversable when known free, farther than ``inflation`` from every
+occupied cell and farther than ``unknown_clearance`` from every unknown one (what is
+not seen yet may be the unseen end of a wall). Each traversable cell carries the time
+per metre to cross it: the governor holds the robot to 0.1 m/s near obstacles and
+0.25 m/s elsewhere (in its "scan" mode), so travel time, not length, is what paths
+minimise.
 """
 
 from __future__ import annotations
@@ -22,6 +24,7 @@ class CostmapParams:
     """Distances in metres from the robot centre to the nearest obstacle cell centre."""
 
     inflation: float = tb.BASE_RADIUS + 0.07  # closer is lethal
+    unknown_clearance: float = tb.BASE_RADIUS + 0.02
     slow_within: float = tb.BASE_RADIUS + tb.NEAR_CLEARANCE + 0.15  # governor zone
     fast_speed: float = tb.MAX_SPEED
     slow_speed: float = tb.NEAR_SPEED
@@ -110,7 +113,12 @@ def build_costmap(
         ndimage.distance_transform_edt(~occupied) * res if occupied.any()
         else np.full(data.shape, np.inf)
     )
-    traversable = free & (clearance > p.inflation)
+    unknown = ~(free | occupied)
+    if unknown.any():
+        to_unknown = ndimage.distance_transform_edt(~unknown) * res
+        traversable = free & (clearance > p.inflation) & (to_unknown > p.unknown_clearance)
+    else:
+        traversable = free & (clearance > p.inflation)
     spm = np.where(clearance > p.slow_within, 1.0 / p.fast_speed, 1.0 / p.slow_speed)
     spm = np.where(traversable, spm, np.inf)
     return Costmap(grid, int(i0), int(j0), traversable, spm, clearance)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
 import numpy as np
 
@@ -22,17 +23,24 @@ def pursue(
     speed: float = 0.25,
     turn_rate: float = 0.9,
     rotate_above: float = 0.9,
+    segment_clear: Callable[[float, float, float, float], bool] | None = None,
 ) -> tuple[Twist, int]:
     """Velocity to follow ``path`` (N, 2) from pose (x, y, yaw).
 
     Returns the command and the index of the path point nearest the robot. The robot
     turns in place while the lookahead point is more than ``rotate_above`` rad off its
-    heading; otherwise it drives the circular arc through the lookahead point.
+    heading; otherwise it drives the circular arc through the lookahead point. With
+    ``segment_clear``, the lookahead point is pulled back along the path until the
+    straight line to it is clear, so the robot never cuts a corner into an obstacle.
     """
     d = np.hypot(path[:, 0] - x, path[:, 1] - y)
     nearest = int(np.argmin(d))
     ahead = np.flatnonzero(d[nearest:] >= lookahead)
-    target = path[nearest + ahead[0]] if len(ahead) else path[-1]
+    k = nearest + ahead[0] if len(ahead) else len(path) - 1
+    if segment_clear is not None:
+        while k > nearest + 1 and not segment_clear(x, y, path[k, 0], path[k, 1]):
+            k -= 1
+    target = path[k]
     alpha = wrap(math.atan2(target[1] - y, target[0] - x) - yaw)
     if abs(alpha) > rotate_above:
         return Twist(0.0, math.copysign(turn_rate, alpha)), nearest
