@@ -14,6 +14,7 @@ import time
 from pathlib import Path
 
 import pytest
+from procs import sigint_default
 
 from turtlescout.bench.jobs import (
     cross_product,
@@ -148,7 +149,8 @@ def test_sigterm_midway_then_rerun_finishes_the_rest(tmp_path, slow_bots):
             "--time-limit", "10", "--workers", "2", "--out", str(out)]
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(slow_bots), str(TESTS)])}
     proc = subprocess.Popen([sys.executable, "-m", "turtlescout.cli", "bench", *argv, "--quiet"],
-                            env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                            env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=sigint_default)
     results = out / "results.jsonl"
     deadline = time.monotonic() + 120
     while time.monotonic() < deadline and not (results.exists() and results.read_text()):

@@ -10,6 +10,7 @@ import time
 from pathlib import Path
 
 import pytest
+from procs import sigint_default
 
 from turtlescout.cli import main
 from turtlescout.outputs.mapfiles import read_ros_map
@@ -147,7 +148,8 @@ def test_bad_world_files_exit_2(text, message, tmp_path, capsys, monkeypatch):
 def _cli(*args, **kwargs):
     env = {**os.environ, "PYTHONPATH": str(TESTS)}
     return subprocess.Popen([sys.executable, "-m", "turtlescout.cli", *args], env=env,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, **kwargs)
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=sigint_default, **kwargs)
 
 
 def test_bad_input_prints_no_traceback(tmp_path):

@@ -15,6 +15,7 @@ from base64 import b64decode
 
 import pytest
 import websockets
+from procs import sigint_default
 
 from turtlescout.cli import main
 from turtlescout.contest.runner import RunConfig, play
@@ -170,7 +171,8 @@ def start_cli(tmp_path, *args) -> tuple[subprocess.Popen, str]:
     """Start ``turtlescout`` in a child process; return it and the ws:// URL it announced."""
     env = dict(os.environ, PYTHONUNBUFFERED="1")
     proc = subprocess.Popen([sys.executable, "-m", "turtlescout.cli", *args], cwd=tmp_path,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env,
+                            preexec_fn=sigint_default)
     for line in proc.stderr:
         m = re.search(r"(ws://127\.0\.0\.1:\d+)", line)
         if m:

@@ -9,6 +9,7 @@ import time
 
 import pytest
 from mcap.reader import SeekingReader
+from procs import sigint_default
 from test_live import ProtoSchema, collect, enough, start_cli, stop
 
 from turtlescout.cli import main
@@ -91,7 +92,7 @@ def record_until_a_chunk_is_written(path, out, sig) -> subprocess.Popen:
     proc = subprocess.Popen(
         [sys.executable, "-m", "turtlescout.cli", "run", "--record", str(path), "--speed", "20",
          "--time-limit", "900", "--out", str(out), "--quiet"],
-        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, preexec_fn=sigint_default)
     try:
         deadline = time.monotonic() + 60
         while not has_scans(path) and proc.poll() is None:
