@@ -16,6 +16,7 @@ import math
 import statistics
 from concurrent.futures import ProcessPoolExecutor
 
+from turtlescout.bench.jobs import parse_seed_range
 from turtlescout.contest.runner import RunConfig, play
 from turtlescout.world.generator import generate_arena
 
@@ -23,9 +24,9 @@ KEYS = ("coverage", "t90_s", "t95_s", "t99_s", "speed_violation_s", "visible_col
         "invisible_bumps", "explored_at_s", "map_accuracy", "realtime_factor")
 
 
-def seed_range(text: str) -> list[int]:
-    lo, _, hi = text.partition("-")
-    return list(range(int(lo), int(hi or lo) + 1))
+
+def seeds(text: str) -> list[int]:
+    return parse_seed_range(text, "--seeds")
 
 
 def one(job: tuple[int, str, str | None, str, float]) -> dict:
@@ -49,7 +50,7 @@ def fmt_s(v: float) -> str:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--seeds", type=seed_range, default=seed_range("1000-1049"))
+    parser.add_argument("--seeds", type=seeds, default="1000-1049")
     parser.add_argument("--controllers", default="frontier,team7,wander")
     parser.add_argument("--mapper", default=None, help="default: the runner's default")
     parser.add_argument("--odometry-noise", default="gazebo")

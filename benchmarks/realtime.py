@@ -11,18 +11,18 @@ import argparse
 import statistics
 import time
 
+from turtlescout.bench.jobs import parse_seed_range
 from turtlescout.contest.runner import RunConfig, play
 from turtlescout.world.generator import generate_arena
 
 
-def seed_range(text: str) -> list[int]:
-    lo, _, hi = text.partition("-")
-    return list(range(int(lo), int(hi or lo) + 1))
+def seeds(text: str) -> list[int]:
+    return parse_seed_range(text, "--seeds")
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--seeds", type=seed_range, default=seed_range("0-4"))
+    parser.add_argument("--seeds", type=seeds, default="0-4")
     parser.add_argument("--time-limit", type=float, default=900.0)
     parser.add_argument("--controller", default="wander")
     parser.add_argument("--mapper", default="odometry")

@@ -13,6 +13,7 @@ import math
 import statistics
 from concurrent.futures import ProcessPoolExecutor
 
+from turtlescout.bench.jobs import parse_seed_range
 from turtlescout.contest.runner import RunConfig, play
 from turtlescout.world.generator import generate_arena
 
@@ -20,9 +21,9 @@ KEYS = ("coverage", "t90_s", "speed_violation_s", "visible_collisions", "invisib
         "map_accuracy")
 
 
-def seed_range(text: str) -> list[int]:
-    lo, _, hi = text.partition("-")
-    return list(range(int(lo), int(hi or lo) + 1))
+
+def seeds(text: str) -> list[int]:
+    return parse_seed_range(text, "--seeds")
 
 
 def one(job: tuple[int, str, str, str, float]) -> dict:
@@ -39,7 +40,7 @@ def median_time(values) -> float:
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--seeds", type=seed_range, default=seed_range("100-119"))
+    parser.add_argument("--seeds", type=seeds, default="100-119")
     parser.add_argument("--time-limit", type=float, default=900.0)
     parser.add_argument("--controller", default="team7")
     parser.add_argument("--mapper", default="odometry")

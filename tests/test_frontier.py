@@ -4,6 +4,7 @@ import math
 
 import numpy as np
 import pytest
+from arenas import Recorder, box, walls
 
 from turtlescout.contest.runner import RunConfig, play
 from turtlescout.msgs import OccupancyGrid
@@ -11,30 +12,7 @@ from turtlescout.robot.controllers.frontier import Frontier, State
 from turtlescout.robot.planning.costmap import build_costmap
 from turtlescout.robot.planning.frontiers import find_frontiers
 from turtlescout.robot.planning.info_gain import fov_gains, ray_gains
-from turtlescout.world.model import Obstacle, Pose2D, World
-
-
-def box(x, y, sx, sy, h=0.6, name=""):
-    return Obstacle("box", x, y, h, size_x=sx, size_y=sy, name=name)
-
-
-def walls(w=6.0, h=6.0):
-    return (box(0, h / 2 + 0.075, w + 0.3, 0.15), box(0, -h / 2 - 0.075, w + 0.3, 0.15),
-            box(w / 2 + 0.075, 0, 0.15, h + 0.3), box(-w / 2 - 0.075, 0, 0.15, h + 0.3))
-
-
-class Recorder:
-    def __init__(self):
-        self.frames = []
-
-    def on_start(self, config):
-        pass
-
-    def on_step(self, frame):
-        self.frames.append(frame)
-
-    def on_end(self, record):
-        pass
+from turtlescout.world.model import Pose2D, World
 
 
 def explore(world, seconds, monkeypatch):

@@ -4,6 +4,7 @@ import math
 
 import numpy as np
 import pytest
+from arenas import Recorder, box, walls
 
 from turtlescout import turtlebot2 as tb
 from turtlescout.contest.runner import RunConfig, play
@@ -20,7 +21,7 @@ from turtlescout.robot.controllers.team7 import (
     sort_angles,
 )
 from turtlescout.world.geometry import signed_distance
-from turtlescout.world.model import Obstacle, Pose2D, World
+from turtlescout.world.model import Pose2D, World
 
 # -- synthetic messages -------------------------------------------------------------------
 
@@ -173,22 +174,6 @@ def test_obstacle_ahead_starts_direction_identification():
 # -- in small arenas ----------------------------------------------------------------------------
 
 
-def box(x, y, sx, sy, h=0.6, name=""):
-    return Obstacle("box", x, y, h, size_x=sx, size_y=sy, name=name)
-
-
-class Recorder:
-    def __init__(self):
-        self.frames = []
-
-    def on_start(self, config):
-        pass
-
-    def on_step(self, frame):
-        self.frames.append(frame)
-
-    def on_end(self, record):
-        pass
 
 
 def run(world, seconds, monkeypatch, **params):
@@ -215,8 +200,7 @@ def test_corridor_centring(monkeypatch):
 
 
 def test_scouting_spin_totals_two_pi(monkeypatch):
-    room = World((box(0, 3, 6.3, 0.15), box(0, -3, 6.3, 0.15), box(3, 0, 0.15, 6.3),
-                  box(-3, 0, 0.15, 6.3)), Pose2D(-1.5, 0.0, 0.0), name="room")
+    room = World(walls(), Pose2D(-1.5, 0.0, 0.0), name="room")
     _, frames = run(room, 40.0, monkeypatch, scout_period_s=2.0)
     status = [f.controller_status for f in frames]
     first = status.index(State.SCOUT.value)
@@ -232,8 +216,7 @@ def test_scouting_spin_totals_two_pi(monkeypatch):
 def test_dead_end_leaves_the_way_it_came(monkeypatch):
     # A 1.2 m wide dead-end corridor in a room, closed at x = 1.5; the robot drives in.
     dead_end = World((box(0.0, 0.68, 3.0, 0.16), box(0.0, -0.68, 3.0, 0.16),
-                      box(1.6, 0.0, 0.2, 1.5), box(0, 3, 6.3, 0.15), box(0, -3, 6.3, 0.15),
-                      box(3, 0, 0.15, 6.3), box(-3, 0, 0.15, 6.3)),
+                      box(1.6, 0.0, 0.2, 1.5), *walls()),
                      Pose2D(-0.5, 0.0, 0.0), name="dead-end")
     _, frames = run(dead_end, 120.0, monkeypatch, scout_period_s=1e9)
     statuses = [f.controller_status for f in frames]
@@ -244,8 +227,7 @@ def test_dead_end_leaves_the_way_it_came(monkeypatch):
 
 def test_frees_itself_from_a_low_wall_within_15_s(monkeypatch):
     brick = box(0.0, 0.0, 0.2, 2.0, h=0.2, name="brick")
-    room = World((box(0, 3, 6.3, 0.15), box(0, -3, 6.3, 0.15), box(3, 0, 0.15, 6.3),
-                  box(-3, 0, 0.15, 6.3), brick), Pose2D(-1.0, 0.0, 0.0), name="low wall")
+    room = World((*walls(), brick), Pose2D(-1.0, 0.0, 0.0), name="low wall")
     record, frames = run(room, 40.0, monkeypatch, scout_period_s=1e9)
     first_bump = record.referee.bumps[0]
     assert not first_bump.visible

@@ -6,31 +6,21 @@ input, 130 stopped by SIGINT (Ctrl-C), 143 stopped by SIGTERM.
 
 from __future__ import annotations
 
-import argparse
 import signal
 import sys
 from pathlib import Path
 
 from turtlescout import turtlebot2 as tb
-from turtlescout.commands.common import EXIT_INTERRUPTED, positive_float
+from turtlescout.commands.common import (
+    EXIT_INTERRUPTED,
+    non_negative_float,
+    positive_float,
+    positive_int,
+)
 from turtlescout.errors import InputError
 
 EXIT_TERMINATED = 128 + signal.SIGTERM  # 143
 MIN_DEFAULT_TIMEOUT_S = 60.0
-
-
-def positive_int(text: str) -> int:
-    value = int(text)
-    if value < 1:
-        raise argparse.ArgumentTypeError("must be >= 1")
-    return value
-
-
-def non_negative_float(text: str) -> float:
-    value = float(text)
-    if not value >= 0:
-        raise argparse.ArgumentTypeError("must be a number >= 0")
-    return value
 
 
 def register(sub) -> None:
