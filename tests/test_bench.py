@@ -27,6 +27,7 @@ from turtlescout.bench.summary import coverage_bands, markdown_table, summarize
 from turtlescout.bench.sweep import pending_jobs
 from turtlescout.cli import main
 from turtlescout.errors import InputError
+from turtlescout.robot.mapping.base import DEFAULT_MAPPER
 
 TESTS = Path(__file__).parent
 SMALL = ["--arena-seeds", "0-2", "--controllers", "wander,sample_controllers:Spins",
@@ -104,7 +105,7 @@ def test_small_sweep_writes_every_file_with_consistent_counts(small_sweep):
     assert len(rows) == 6 and all(line.endswith("\n") for line in lines)
     expected = {j.key for j in cross_product(
         [generated_arena(s) for s in range(3)], ["wander", "sample_controllers:Spins"],
-        ["odometry"], ["gazebo"], [0], 60.0)}
+        [DEFAULT_MAPPER], ["gazebo"], [0], 60.0)}
     assert {r["key"] for r in rows} == expected
     assert all(r["status"] == "completed" and r["sim_time_s"] == pytest.approx(60.0)
                for r in rows)
@@ -196,7 +197,8 @@ def test_failing_and_hung_controllers_are_recorded_and_the_others_complete(tmp_p
     assert "boom" in (runs["controller=sample_controllers_RaisesAfterTwoSeconds"]
                       / "traceback.txt").read_text()
     # --retry-failed would run exactly the two failed jobs again
-    jobs = cross_product([generated_arena(4)], list(rows), ["odometry"], ["gazebo"], [0], 20.0)
+    jobs = cross_product([generated_arena(4)], list(rows), [DEFAULT_MAPPER], ["gazebo"], [0],
+                         20.0)
     assert pending_jobs(jobs, out) == []
     assert {j.controller for j in pending_jobs(jobs, out, retry_failed=True)} == {
         "sample_controllers:RaisesAfterTwoSeconds", "slow_bot:Hangs"}

@@ -70,7 +70,7 @@ def test_recording_holds_every_channel_with_plausible_counts_in_time_order(recor
     grid_schema = ProtoSchema(schemas["/map"].data)
     last_grid = [d for topic, _, _, d in msgs if topic == "/map"][-1]
     grid = grid_schema.decode("foxglove.Grid", last_grid)
-    assert grid["frame_id"] == "odom" and len(grid["data"]) == grid["row_stride"] * (
+    assert grid["frame_id"] == "map" and len(grid["data"]) == grid["row_stride"] * (
         len(grid["data"]) // grid["row_stride"])
     logs = [ProtoSchema(schemas["/log"].data).decode("foxglove.Log", d)["message"]
             for topic, _, _, d in msgs if topic == "/log"]
@@ -153,7 +153,7 @@ def test_replay_serves_a_recording_to_foxglove(recording, tmp_path):
     finally:
         code = stop(proc)
     assert code == 130
-    assert got["/map"][-1]["frame_id"] == "odom"
+    assert got["/map"][-1]["frame_id"] == "map"
     assert len(got["/scan"][-1]["ranges"]) == 640
 
 

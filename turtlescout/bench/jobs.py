@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 
 from turtlescout.errors import InputError
+from turtlescout.robot.mapping.base import DEFAULT_MAPPER
 
 COMPLETED = "completed"
 TIMEOUT = "timeout"
@@ -67,7 +68,7 @@ class Job:
 
     arena: Arena
     controller: str
-    mapper: str = "odometry"
+    mapper: str = DEFAULT_MAPPER
     odometry_noise: str = "gazebo"
     seed: int = 0
     time_limit_s: float = 900.0

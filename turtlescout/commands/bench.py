@@ -18,6 +18,7 @@ from turtlescout.commands.common import (
     positive_int,
 )
 from turtlescout.errors import InputError
+from turtlescout.robot.mapping.base import DEFAULT_MAPPER
 
 EXIT_TERMINATED = 128 + signal.SIGTERM  # 143
 MIN_DEFAULT_TIMEOUT_S = 60.0
@@ -38,8 +39,8 @@ def register(sub) -> None:
     bench.add_argument("--controllers", default=DEFAULT_CONTROLLER, metavar="LIST",
                        help="comma-separated built-in names or module:Class "
                             f"(default {DEFAULT_CONTROLLER})")
-    bench.add_argument("--mapper", "--mappers", dest="mappers", default="odometry",
-                       metavar="LIST", help="comma-separated mappers (default odometry)")
+    bench.add_argument("--mapper", "--mappers", dest="mappers", default=DEFAULT_MAPPER,
+                       metavar="LIST", help=f"comma-separated mappers (default {DEFAULT_MAPPER})")
     bench.add_argument("--odometry-noise", default="gazebo", metavar="LIST",
                        help="comma-separated odometry noise profiles (default gazebo)")
     bench.add_argument("--time-limit", type=positive_float, default=tb.TIME_LIMIT_S,

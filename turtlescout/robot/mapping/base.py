@@ -30,10 +30,16 @@ def _odometry_mapper(seed: int) -> Mapper:
     return OdometryMapper()
 
 
-MAPPERS = {"odometry": _odometry_mapper}
+def _gmapping_mapper(seed: int) -> Mapper:
+    from turtlescout.robot.mapping.gmapping import GMappingMapper
+
+    return GMappingMapper(seed=seed)
 
 
-DEFAULT_MAPPER = "odometry"
+MAPPERS = {"odometry": _odometry_mapper, "gmapping": _gmapping_mapper}
+
+
+DEFAULT_MAPPER = "gmapping"
 
 
 def make_mapper(name: str, seed: int = 0) -> Mapper:

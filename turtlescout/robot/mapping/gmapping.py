@@ -1,0 +1,528 @@
+"""GMapping-style SLAM: a Rao-Blackwellized particle filter from scan and odometry.
+
+After Grisetti, Stachniss & Burgard, "Improved techniques for grid mapping with
+Rao-Blackwellized particle filters" (IEEE T-RO 2007), and the OpenSLAM GMapping code.
+Every particle carries a robot pose and its own occupancy map. Once the robot has
+driven ``linear_update`` or turned ``angular_update`` since the last processed scan:
+
+1. every particle's pose is drawn from the odometry motion model
+   (:mod:`.motion_model`);
+2. every particle is scan-matched against its own map by hill climbing
+   (:mod:`.scan_matcher`), and takes the matched pose when its score exceeds
+   ``minimum_score``;
+3. the scan's log-likelihood at that pose is added to the particle's weight;
+4. when ``N_eff = 1 / Σw²`` drops below ``resample_threshold · N`` the particles
+   are resampled (:mod:`.resampling`) and the weights reset;
+5. the scan is integrated into every particle's map (hit and visit counts per
+   cell, as GMapping's ``PointAccumulator``; a cell is occupied when
+   ``hits / visits > occ_thresh``) and into its scan matcher's field
+   (:mod:`.likelihood_field`).
+
+Beams: NaN beams are skipped, beams beyond ``max_range`` dropped, and beams beyond
+``max_urange`` only clear free space up to ``max_urange``.
+
+Maps are :class:`~.tiles.TileStore` grids: copy-on-write tiles shared between the
+particles, so that resampling copies tile tables, not grids. Trajectories are a
+shared tree of nodes (as GMapping's ``TNode``): each particle points at its newest
+node, resampling copies the pointers.
+
+Outputs: the best particle's map (plus the :mod:`.bumper_layer`) is published every
+``map_update_interval`` s; :meth:`GMappingMapper.pose` is the best particle's pose
+composed with the odometry since the last processed scan, and
+:meth:`GMappingMapper.map_to_odom` the resulting ``map → odom`` correction. The map
+frame is the odometry frame at the start (the robot's start pose).
+
+Where this differs from OpenSLAM GMapping, and why (measured with
+``benchmarks/slam.py``):
+
+* the kernel search of the scan matcher is precomputed per cell
+  (:mod:`.likelihood_field`): one look-up per endpoint, for all particles at once;
+* beams that end in never-observed cells are left out of the climb, and GMapping's
+  optional odometry gain is on (``linear_odometry_reliability``): with the Kinect's
+  60° view both keep the pose from being pulled onto known walls;
+* the motion model's noise is drawn once per processed scan, for the whole
+  odometry increment since the last one (GMapping draws it at every reading);
+* the Kinect's 640 beams are thinned (every ``match_stride``-th beam is matched;
+  hits and free space keep about one beam per cell) and a cell counts at most one
+  hit and one visit per scan;
+* bumper presses mark obstacles the scan cannot see (:mod:`.bumper_layer`).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from turtlescout import turtlebot2 as tb
+from turtlescout.msgs import BumperStates, LaserScan, OccupancyGrid, Odometry, Pose
+from turtlescout.robot.mapping import likelihood_field
+from turtlescout.robot.mapping.bumper_layer import BumperLayer, BumperLayerParams
+from turtlescout.robot.mapping.likelihood_field import NearestPointField
+from turtlescout.robot.mapping.motion_model import compose, relative, sample_motion, wrap
+from turtlescout.robot.mapping.resampling import (
+    effective_sample_size,
+    normalized_weights,
+    systematic_resample,
+)
+from turtlescout.robot.mapping.scan_matcher import MatchSettings, ScanMatcher
+from turtlescout.robot.mapping.tiles import TileStore
+
+TURTLEBOT_PARTICLES = 80  # turtlebot_navigation's gmapping.launch.xml
+
+
+@dataclass(frozen=True)
+class GMappingParams:
+    """Every parameter of the filter, named after GMapping's ROS parameters.
+
+    Defaults are the contest's own gmapping launch file (``particles`` 30; the
+    TurtleBot navigation profile uses 80, :data:`TURTLEBOT_PARTICLES`), and
+    GMapping's defaults for what it does not set. Lengths in m, angles in rad,
+    times in s (of the sensor stamps).
+
+    Attributes
+    ----------
+    particles : int
+        Number of particles.
+    delta : float
+        Map resolution.
+    size_m : float
+        Side of the square map, centred on the start pose (rounded up to whole tiles).
+    linear_update, angular_update : float
+        A scan is processed once the robot has driven / turned this much since the
+        last one (path length and accumulated turning, as GMapping).
+    temporal_update : float
+        ... or this much time has passed; negative: never (GMapping's default).
+    map_update_interval : float
+        The published map is rebuilt at most this often.
+    max_urange, max_range : float
+        Beams beyond ``max_urange`` only clear free space; beyond ``max_range`` they
+        are dropped.
+    srr, srt, str, stt : float
+        Odometry noise (see :mod:`.motion_model`).
+    minimum_score : float
+        A particle takes its scan-matched pose only when the score exceeds this:
+        GMapping's units, about the number of well-matched beams of the full scan.
+    resample_threshold : float
+        Resample when ``N_eff < resample_threshold · particles``.
+    lstep, astep, iterations : float, float, int
+        Initial hill-climbing steps and number of step halvings.
+    lsigma : float
+        Per-beam log-likelihood ``-d² / lsigma``.
+    ogain : float
+        Weight tempering: weights ``∝ exp(l / (ogain · particles))``.
+    null_likelihood : float
+        Log-likelihood of a beam that finds no occupied cell.
+    sigma : float
+        Score of a beam: ``exp(-d² / sigma)``, ``d`` its distance (m) to the nearest
+        surface point (GMapping's ``sigma``).
+    kernel_size : int
+        An endpoint looks for surface points this many cells around its own cell
+        (GMapping's ``kernelSize``).
+    skip_unknown : bool
+        Scan-match only the beams whose endpoint lies in an observed cell (see
+        :mod:`.scan_matcher`; GMapping matches all).
+    linear_odometry_reliability, angular_odometry_reliability : float
+        Scale a candidate pose's score by ``exp(-k |Δ|²)`` for its distance from
+        the motion model's pose (1/m², 1/rad²; GMapping has them, off). The linear
+        one keeps a view of a single flat wall from sliding the pose along it.
+    occ_thresh : float
+        A cell is published occupied when ``hits / visits > occ_thresh``.
+    fullness_threshold : float
+        ... and counts as occupied for the likelihood field above this ratio.
+    match_stride : int
+        Every k-th beam is scan-matched (the Kinect's 640 beams are far denser
+        than the map's cells).
+    hit_spacing, free_spacing, free_step : float
+        Beams are thinned so that neighbouring endpoints lie about ``hit_spacing``
+        cells apart and neighbouring free-space samples ``free_spacing`` cells
+        apart, at every range; free-space samples are ``free_step`` cells apart
+        along a beam. The kept beams rotate from scan to scan.
+    tile_size : int
+        Side (cells) of the copy-on-write map tiles.
+    bumper : BumperLayerParams
+        Where a bumper press marks the bumper layer.
+    """
+
+    particles: int = 30
+    delta: float = 0.05
+    size_m: float = 20.0
+    linear_update: float = 0.1
+    angular_update: float = 0.2
+    temporal_update: float = -1.0
+    map_update_interval: float = 1.0
+    max_urange: float = 6.0
+    max_range: float = 8.0
+    srr: float = 0.01
+    srt: float = 0.02
+    str: float = 0.01
+    stt: float = 0.02
+    minimum_score: float = 200.0
+    resample_threshold: float = 0.5
+    lstep: float = 0.05
+    astep: float = 0.05
+    iterations: int = 5
+    lsigma: float = 0.075
+    ogain: float = 3.0
+    null_likelihood: float = -0.5
+    sigma: float = 0.05
+    kernel_size: int = 1
+    skip_unknown: bool = True
+    linear_odometry_reliability: float = 20.0
+    angular_odometry_reliability: float = 0.0
+    occ_thresh: float = 0.25
+    fullness_threshold: float = 0.1
+    match_stride: int = 8
+    hit_spacing: float = 0.5
+    free_spacing: float = 1.0
+    free_step: float = 1.0
+    tile_size: int = 32
+    bumper: BumperLayerParams = field(default_factory=BumperLayerParams)
+
+
+MAX_STRIDE = 64
+
+
+def _power_of_two_stride(ratio: np.ndarray) -> np.ndarray:
+    """The largest power of two at most ``ratio`` (between 1 and :data:`MAX_STRIDE`)."""
+    e = np.floor(np.log2(np.clip(ratio, 1.0, MAX_STRIDE)))
+    return (2 ** e.astype(np.int64)).astype(np.int64)
+
+
+@dataclass
+class _Beams:
+    """One scan, prepared: local points in the sensor frame, endpoints in the base frame."""
+
+    free_x: np.ndarray
+    free_y: np.ndarray
+    hit_x: np.ndarray
+    hit_y: np.ndarray
+    match_x: np.ndarray  # base frame
+    match_y: np.ndarray
+
+
+@dataclass
+class FilterStats:
+    """Counters for benchmarks: processed scans, resamplings, time spent (s)."""
+
+    updates: int = 0
+    resamples: int = 0
+    matched: int = 0  # particle updates that took the scan-matched pose
+    update_time_s: float = 0.0
+
+
+class GMappingMapper:
+    """The ``gmapping`` mapper: see the module docstring.
+
+    Parameters
+    ----------
+    params : GMappingParams
+    seed : int
+        Seeds the filter's random generator (motion noise, resampling).
+    """
+
+    name = "gmapping"
+
+    def __init__(self, params: GMappingParams | None = None, seed: int = 0):
+        self.params = p = params or GMappingParams()
+        self.rng = np.random.default_rng(seed)
+        n = p.particles
+        t = p.tile_size
+        tiles = int(math.ceil(p.size_m / p.delta / t))
+        self.n_cells = tiles * t
+        self.origin = -0.5 * self.n_cells * p.delta
+        self.store = TileStore(n, tiles, tiles, t, {
+            "hits": np.float32, "visits": np.float32,
+            likelihood_field.CHANNEL: likelihood_field.CHANNEL_SPEC,
+        })
+        self.field = NearestPointField(self.store, self.origin, p.delta, p.kernel_size,
+                                       observed="visits")
+        self.bumps = BumperLayer(self.n_cells, self.origin, p.delta, p.bumper)
+        self.matcher_settings = MatchSettings(
+            p.lstep, p.astep, p.iterations, p.sigma, p.lsigma, p.null_likelihood,
+            p.skip_unknown,
+            p.linear_odometry_reliability, p.angular_odometry_reliability,
+        )
+        self.poses = np.zeros((n, 3))
+        self.log_w = np.zeros(n)  # since the last resampling
+        self.weight_sum = np.zeros(n)  # over the whole run: picks the best particle
+        self.best = 0
+        self.stats = FilterStats()
+        # trajectory tree: node arrays and each particle's newest node (-1: none)
+        self._node_parent = np.empty(0, dtype=np.intp)
+        self._node_data = np.empty((0, 4))  # t, x, y, yaw
+        self._n_nodes = 0
+        self._node = np.full(n, -1, dtype=np.intp)
+        self._odom: Odometry | None = None
+        self._odom_ref: tuple[float, float, float] | None = None  # odom at the last scan
+        self._prev_odom: tuple[float, float, float] | None = None
+        self._travel = self._turn = 0.0  # since the last processed scan
+        self._last_stamp = -math.inf
+        self._grid: OccupancyGrid | None = None
+        self._dirty = True
+        self._published = -math.inf
+        self._stamp = 0.0
+
+    # -- the Mapper interface ---------------------------------------------------------
+    def update(self, scan: LaserScan | None, odom: Odometry, bumpers: BumperStates) -> None:
+        self._odom = odom
+        self._accumulate_motion(odom)
+        stamp = scan.stamp if scan is not None else odom.stamp
+        if scan is not None and self._due(stamp):
+            self._process(scan, odom)
+        if bumpers.any:
+            self._press(scan, bumpers)
+        if self._dirty and stamp - self._published >= self.params.map_update_interval:
+            self._stamp = stamp
+            self._published = stamp
+            self._grid = None
+
+    def grid(self) -> OccupancyGrid:
+        if self._grid is None:
+            self._grid = self._build_grid()
+            self._dirty = False
+        return self._grid
+
+    def pose(self) -> Pose:
+        x, y, yaw = self.pose_tuple()
+        return Pose(x, y, yaw)
+
+    # -- more outputs ------------------------------------------------------------------
+    def pose_tuple(self) -> tuple[float, float, float]:
+        """The best particle's pose composed with the odometry since its last scan."""
+        o = self._odom
+        if self._odom_ref is None:
+            return (0.0, 0.0, 0.0) if o is None else (o.x, o.y, o.yaw)
+        inc = relative(self._odom_ref, (o.x, o.y, o.yaw))
+        x, y, yaw = compose(self.poses[self.best][None], inc)[0]
+        return float(x), float(y), float(yaw)
+
+    def map_to_odom(self) -> Pose:
+        """The ``map → odom`` correction: ``pose ∘ odom⁻¹``."""
+        o = self._odom
+        if o is None:
+            return Pose(0.0, 0.0, 0.0)
+        x, y, yaw = self.pose_tuple()
+        c, s = math.cos(yaw - o.yaw), math.sin(yaw - o.yaw)
+        return Pose(x - c * o.x + s * o.y, y - s * o.x - c * o.y, float(wrap(yaw - o.yaw)))
+
+    def trajectory(self, particle: int | None = None) -> np.ndarray:
+        """A particle's (default: the best one's) trajectory at its processed scans:
+        ``(n, 4)`` rows ``t, x, y, yaw`` in the map frame, oldest first."""
+        node = int(self._node[self.best if particle is None else particle])
+        chain = []
+        while node >= 0:
+            chain.append(node)
+            node = int(self._node_parent[node])
+        return self._node_data[chain[::-1]]
+
+    # -- when to process a scan ------------------------------------------------------
+    def _accumulate_motion(self, odom: Odometry) -> None:
+        cur = (odom.x, odom.y, odom.yaw)
+        if self._prev_odom is not None:
+            d = relative(self._prev_odom, cur)
+            self._travel += math.hypot(d[0], d[1])
+            self._turn += abs(d[2])
+        self._prev_odom = cur
+
+    def _due(self, stamp: float) -> bool:
+        p = self.params
+        if self._odom_ref is None:
+            return True
+        return (
+            self._travel >= p.linear_update
+            or self._turn >= p.angular_update
+            or (p.temporal_update >= 0 and stamp - self._last_stamp >= p.temporal_update)
+        )
+
+    # -- one filter step ------------------------------------------------------------
+    def _process(self, scan: LaserScan, odom: Odometry) -> None:
+        t0 = time.perf_counter()
+        beams = self._prepare(scan)
+        if beams is None:  # nothing usable: the odometry increment waits for the next scan
+            return
+        p = self.params
+        cur = (odom.x, odom.y, odom.yaw)
+        if self._odom_ref is None:
+            self.poses[:] = cur
+            self._integrate(np.array([0]), beams)
+            self.store.table[1:] = self.store.table[0]
+        else:
+            delta = relative(self._odom_ref, cur)
+            self.poses = sample_motion(self.poses, delta, p.srr, p.srt, p.str, p.stt, self.rng)
+            self._match(beams)
+            self._maybe_resample()
+            self._integrate(np.arange(p.particles), beams)
+        self._grow_trajectories(scan.stamp)
+        self.best = int(np.argmax(self.weight_sum))
+        self._odom_ref = cur
+        self._travel = self._turn = 0.0
+        self._last_stamp = scan.stamp
+        self._dirty = True
+        self.stats.updates += 1
+        self.stats.update_time_s += time.perf_counter() - t0
+
+    def _prepare(self, scan: LaserScan) -> _Beams | None:
+        p = self.params
+        r = scan.ranges
+        a = scan.angles
+        valid = np.isfinite(r) & (r > 0.0) & (r <= p.max_range)
+        if not valid.any():
+            return None
+        hit = valid & (r <= p.max_urange)
+        k = self.stats.updates  # rotate the subsampling offsets from scan to scan
+        idx = np.arange(len(r))
+        ca, sa = np.cos(a), np.sin(a)
+        inc = scan.angle_increment  # beam spacing, cells per cell of range
+        # Free space: samples every free_step cells along the beams, short of the end
+        # cell; of the beams only every k-th, k a power of two so that neighbouring
+        # samples stay about free_spacing cells apart at each distance.
+        rf = np.where(valid, np.minimum(r, p.max_urange), 0.0) / p.delta
+        along = np.arange(0.0, float(rf.max()), p.free_step)
+        stride = _power_of_two_stride(p.free_spacing / (inc * np.maximum(along, 1e-9)))
+        beams = np.flatnonzero(valid & ((idx - k) % stride.min() == 0))
+        keep = (along[None, :] < rf[beams, None] - 0.5) & (
+            (beams[:, None] - k) % stride[None, :] == 0
+        )
+        fi, ft = np.nonzero(keep)
+        fr = along[ft] * p.delta
+        fx, fy = ca[beams[fi]] * fr, sa[beams[fi]] * fr
+        # Hits: every k-th beam, keeping endpoints about hit_spacing cells apart.
+        rc = np.where(hit, r, p.delta) / p.delta
+        hb = hit & ((idx - k) % _power_of_two_stride(p.hit_spacing / (inc * rc)) == 0)
+        mb = hit & (idx % p.match_stride == 0)
+        return _Beams(
+            fx, fy, r[hb] * ca[hb], r[hb] * sa[hb],
+            tb.SCAN_OFFSET_X + r[mb] * ca[mb], r[mb] * sa[mb],
+        )
+
+    # -- scan matching and weights --------------------------------------------------
+    def _match(self, beams: _Beams) -> None:
+        p = self.params
+        if beams.match_x.size == 0:
+            return
+        matcher = ScanMatcher(self.field, beams.match_x, beams.match_y, float(p.match_stride),
+                              self.matcher_settings)
+        matched, score = matcher.optimize(self.poses)
+        ok = score > p.minimum_score
+        self.poses[ok] = matched[ok]
+        self.stats.matched += int(ok.sum())
+        loglik, _ = matcher.likelihood_and_score(self.poses)
+        self.log_w += loglik
+        self.weight_sum += loglik
+
+    def _maybe_resample(self) -> None:
+        p = self.params
+        w = normalized_weights(self.log_w, p.ogain)
+        if effective_sample_size(w) >= p.resample_threshold * p.particles:
+            return
+        parents = systematic_resample(w, self.rng)
+        self.poses = self.poses[parents]
+        self.weight_sum = self.weight_sum[parents]
+        self.log_w = np.zeros(p.particles)
+        self._node = self._node[parents]
+        self.store.resample(parents)
+        self.stats.resamples += 1
+
+    # -- map integration -----------------------------------------------------------
+    def _integrate(self, particles: np.ndarray, beams: _Beams) -> None:
+        """Add the scan to the maps and fields of ``particles`` at their poses."""
+        p = self.params
+        store = self.store
+        lx = np.concatenate([beams.free_x, beams.hit_x])
+        ly = np.concatenate([beams.free_y, beams.hit_y])
+        n_free = beams.free_x.size
+        x, y, th = (self.poses[particles, i, None] for i in range(3))
+        c, s = np.cos(th), np.sin(th)
+        sx = x + tb.SCAN_OFFSET_X * c  # the sensor's pose
+        sy = y + tb.SCAN_OFFSET_X * s
+        wx = (sx + c * lx - s * ly).ravel()
+        wy = (sy + s * lx + c * ly).ravel()
+        g = np.repeat(particles, lx.size)
+        is_hit = np.tile(np.arange(lx.size) >= n_free, len(particles))
+        col = np.floor((wx - self.origin) / p.delta).astype(np.intp)
+        row = np.floor((wy - self.origin) / p.delta).astype(np.intp)
+        inside = (col >= 0) & (col < self.n_cells) & (row >= 0) & (row < self.n_cells)
+        if not inside.all():  # only in a world far larger than the map
+            wx, wy, g, is_hit, col, row = (v[inside] for v in (wx, wy, g, is_hit, col, row))
+        store.make_private(store.tile_keys(g, row, col))
+        flat = store.flat_index(g, row, col)
+        hits = store.cells("hits")
+        visits = store.cells("visits")
+        thr = p.fullness_threshold
+        before = hits[flat] > thr * visits[flat]
+        visits[flat] += 1.0  # buffered: each cell counts once per scan
+        hg, hit_flat, hx, hy = g[is_hit], flat[is_hit], wx[is_hit], wy[is_hit]
+        hits[hit_flat] += 1.0
+        after = hits[flat] > thr * visits[flat]
+        # Stamp the field with hit points: in newly occupied cells, and whenever a
+        # cell's hit count reaches a power of two (so that the stamps follow the
+        # surface within the cell, at a logarithmic cost).
+        n_hits = hits[hit_flat].astype(np.int64)
+        occupied = n_hits > thr * visits[hit_flat]
+        stamp = occupied & ((n_hits & (n_hits - 1)) == 0)
+        stamp |= (after & ~before)[is_hit]
+        down = before & ~after
+        if stamp.any():
+            self.field.stamp(hg[stamp], hx[stamp], hy[stamp])
+        if down.any():
+            self.field.forget(g[down], row[down], col[down], self._occupied)
+
+    def _occupied(self, g: np.ndarray, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
+        """Cells occupied for the scan matcher (``hits / visits > fullness_threshold``)."""
+        flat = self.store.flat_index(g, rows, cols)
+        hits = self.store.cells("hits")[flat]
+        return hits > self.params.fullness_threshold * self.store.cells("visits")[flat]
+
+    def _grow_trajectories(self, stamp: float) -> None:
+        """A new node for every particle, its parent the particle's previous node."""
+        n = len(self.poses)
+        base = self._n_nodes
+        if base + n > len(self._node_parent):
+            cap = max(2 * len(self._node_parent), 1024)
+            self._node_parent = np.resize(self._node_parent, cap)
+            self._node_data = np.resize(self._node_data, (cap, 4))
+        self._node_parent[base:base + n] = self._node
+        self._node_data[base:base + n, 0] = stamp
+        self._node_data[base:base + n, 1:] = self.poses
+        self._node = base + np.arange(n)
+        self._n_nodes = base + n
+
+    # -- bumpers and the published map -------------------------------------------------
+    def _press(self, scan: LaserScan | None, bumpers: BumperStates) -> None:
+        pose = self.pose_tuple()
+        if scan is not None:
+            ok = np.isfinite(scan.ranges)
+            r, a = scan.ranges[ok], scan.angles[ok] + pose[2]
+            sx = pose[0] + tb.SCAN_OFFSET_X * math.cos(pose[2])
+            sy = pose[1] + tb.SCAN_OFFSET_X * math.sin(pose[2])
+            points = (sx + r * np.cos(a), sy + r * np.sin(a))
+        else:
+            points = (np.empty(0), np.empty(0))
+        if self.bumps.press(pose, bumpers, points, self._occupied_best) > 0:
+            self._dirty = True
+
+    def _occupied_best(self, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
+        """Published-occupied cells of the best particle's scan map."""
+        g = np.full(rows.shape, self.best)
+        flat = self.store.flat_index(g, rows, cols)
+        hits = self.store.cells("hits")[flat]
+        return hits > self.params.occ_thresh * self.store.cells("visits")[flat]
+
+    def scan_map(self, particle: int | None = None) -> np.ndarray:
+        """A particle's (default: the best one's) scan map, -1/0/100, without bumps."""
+        k = self.best if particle is None else particle
+        hits = self.store.grid("hits", k)
+        visits = self.store.grid("visits", k)
+        data = np.where(hits > self.params.occ_thresh * visits, OccupancyGrid.OCCUPIED,
+                        OccupancyGrid.FREE).astype(np.int8)
+        data[visits == 0] = OccupancyGrid.UNKNOWN
+        return data
+
+    def _build_grid(self) -> OccupancyGrid:
+        data = self.scan_map()
+        data[self.bumps.marked] = OccupancyGrid.OCCUPIED
+        data.flags.writeable = False
+        return OccupancyGrid(self._stamp, self.params.delta, self.origin, self.origin, data, "map")
