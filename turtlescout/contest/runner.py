@@ -70,6 +70,8 @@ class RunRecord:
     metrics: dict = field(default_factory=dict)
     replay: ReplayData | None = None  # what report.html animates
     explored_at_s: float | None = None  # when the controller declared the arena explored
+    # The SLAM's final best particle's trajectory (t, x, y, yaw) in the world, if any.
+    best_trajectory: np.ndarray | None = None
 
 
 # All poses in the world frame; odometry and the estimate placed there by the start pose.
@@ -132,6 +134,7 @@ def play(
         rec.wall_time_s = time.perf_counter() - start_wall
         rec.final_map = mapper.grid()
         rec.explored_at_s = getattr(controller, "explored_at_s", None)
+        rec.best_trajectory = _best_trajectory(mapper, config.world)
         rec.metrics = compute_metrics(rec)
         with _ignore_interrupt():
             watchers.on_end(rec)
@@ -148,6 +151,30 @@ def make_governor(config: RunConfig) -> SpeedGovernor | bool:
         return False
     return SpeedGovernor(GovernorConfig(time_limit_s=config.time_limit_s,
                                         hidden_low_walls=config.governor == "strict"))
+
+
+def _best_trajectory(mapper, world: World) -> np.ndarray | None:
+    """The mapper's winning-particle trajectory placed in the world (None if it has none)."""
+    history = getattr(mapper, "trajectory", None)
+    if not callable(history):
+        return None
+    rows = np.asarray(history(), dtype=float).reshape(-1, 4)
+    return np.array([(t, *to_world(world, x, y, yaw)) for t, x, y, yaw in rows]).reshape(-1, 4)
+
+
+def trajectory_table(rec: RunRecord) -> tuple[np.ndarray, tuple[str, ...]]:
+    """The rows of ``trajectory.csv`` and their column names.
+
+    With a SLAM mapper, ``best_x, best_y, best_yaw`` follow the final winning
+    particle's trajectory (held from each of its scans to the next; NaN before the first).
+    """
+    traj = np.asarray(rec.trajectory, dtype=float).reshape(-1, len(TRAJECTORY_COLUMNS))
+    best = rec.best_trajectory
+    if best is None:
+        return traj, TRAJECTORY_COLUMNS
+    k = np.searchsorted(best[:, 0], traj[:, 0], side="right") - 1
+    held = np.where((k >= 0)[:, None], best[np.maximum(k, 0), 1:4], np.nan)
+    return np.hstack([traj, held]), (*TRAJECTORY_COLUMNS, "best_x", "best_y", "best_yaw")
 
 
 def pose_errors(trajectory: list[tuple[float, ...]]) -> tuple[float | None, float | None]:
@@ -279,10 +306,10 @@ def write_outputs(rec: RunRecord, out_dir: Path) -> None:
         (out_dir / "traceback.txt").write_text(rec.traceback)
     if rec.final_map is not None:
         write_ros_map(rec.final_map, out_dir / "map")
-    traj = np.asarray(rec.trajectory, dtype=float).reshape(-1, len(TRAJECTORY_COLUMNS))
+    table, columns = trajectory_table(rec)
     np.savetxt(
-        out_dir / "trajectory.csv", traj, delimiter=",", fmt="%.5f",
-        header=",".join(TRAJECTORY_COLUMNS), comments="",
+        out_dir / "trajectory.csv", table, delimiter=",", fmt="%.5f",
+        header=",".join(columns), comments="",
     )
     save_report(rec, out_dir / "report.png")
     save_html_report(rec, out_dir / "report.html")

@@ -56,8 +56,13 @@ def save_report(rec: RunRecord, path: Path) -> None:
         handles += [h_true, h_odom]
         if not np.allclose(traj[:, 4:7], traj[:, 7:10], equal_nan=True):
             (h_est,) = ax_arena.plot(traj[:, 7], traj[:, 8], color="#3aa35b", lw=0.8,
-                                     label="estimate")
+                                     label="estimate (online)")
             handles.append(h_est)
+    best = rec.best_trajectory
+    if best is not None and len(best):
+        (h_best,) = ax_arena.plot(best[:, 1], best[:, 2], color="#8e44ad", lw=0.8, ls=":",
+                                  label="SLAM: winning particle")
+        handles.append(h_best)
     bumps = m.get("bumps", [])
     for visible, marker, colour, label in ((True, "x", "#d62728", "collision"),
                                            (False, "o", "#9467bd", "bump (low wall)")):
