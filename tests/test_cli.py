@@ -59,6 +59,7 @@ def test_run_writes_every_output_and_json_last_line(tmp_path, capsys):
     assert (grid.data == 0).any() and (grid.data == 100).any()
     header = (out / "trajectory.csv").read_text().splitlines()[0]
     assert header.startswith("t,true_x,true_y,true_yaw,odom_x")
+    assert header.endswith(",best_x,best_y,best_yaw")  # gmapping's winning particle
 
 
 def test_same_seed_same_run(tmp_path):

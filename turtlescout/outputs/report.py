@@ -102,17 +102,17 @@ def save_report(rec: RunRecord, path: Path) -> None:
         f"{m.get('controller')}: coverage {100 * m.get('coverage', 0):.1f}% "
         f"of {m.get('explorable_m2', 0):.1f} m²"
     )
-    summary = (
-        f"status {m.get('status')}   path {m.get('path_length_m', 0):.1f} m   "
-        f"max speed {m.get('max_speed_mps', 0):.2f} m/s   "
-        f"speed violation {m.get('speed_violation_s', 0):.1f} s\n"
-        f"collisions {m.get('visible_collisions', 0)}   "
-        f"low-wall bumps {m.get('invisible_bumps', 0)}   "
-        f"moved after limit {m.get('moved_after_limit_m', 0):.3f} m   "
-        f"real-time factor {m.get('realtime_factor', 0):.0f}x"
-    )
-    ax_cov.text(0.02, 0.97, summary, transform=ax_cov.transAxes, fontsize=7, va="top",
-                bbox={"facecolor": "white", "alpha": 0.8, "edgecolor": "#cccccc"})
+    summary = "\n".join([
+        f"status {m.get('status')}, path {m.get('path_length_m', 0):.1f} m",
+        f"max speed {m.get('max_speed_mps', 0):.2f} m/s, "
+        f"violations {m.get('speed_violation_s', 0):.1f} s",
+        f"collisions {m.get('visible_collisions', 0)}, "
+        f"low-wall bumps {m.get('invisible_bumps', 0)}",
+        f"moved after limit {m.get('moved_after_limit_m', 0):.3f} m",
+        f"{m.get('realtime_factor', 0):.0f}x real time",
+    ])
+    ax_cov.text(0.97, 0.45, summary, transform=ax_cov.transAxes, fontsize=7, va="top",
+                ha="right", bbox={"facecolor": "white", "alpha": 0.8, "edgecolor": "#cccccc"})
     fig.tight_layout()
     fig.savefig(path)
 
