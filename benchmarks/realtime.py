@@ -1,8 +1,11 @@
-"""Real-time factor of full contests: wander + odometry mapper, 900 s, 5 arenas.
+"""Real-time factor of full contests, 900 s on 5 generated arenas, one at a time.
 
     python3 benchmarks/realtime.py [--seeds 0-4] [--time-limit 900]
+                                   [--controller wander] [--mapper odometry]
+                                   [--odometry-noise gazebo]
 
-Prints each arena's figure and the median. Target: >= 100x on a 2-core machine.
+Prints each arena's figure and the median. Targets on a 2-core machine: >= 100x for
+wander + odometry (the defaults here), >= 30x for gmapping at 30 particles.
 """
 
 from __future__ import annotations
@@ -26,13 +29,14 @@ def main() -> None:
     parser.add_argument("--time-limit", type=float, default=900.0)
     parser.add_argument("--controller", default="wander")
     parser.add_argument("--mapper", default="odometry")
+    parser.add_argument("--odometry-noise", default="gazebo")
     args = parser.parse_args()
     factors = []
     for seed in args.seeds:
         world = generate_arena(seed)
         t0 = time.perf_counter()
         rec = play(RunConfig(world=world, controller=args.controller, mapper=args.mapper,
-                             time_limit_s=args.time_limit))
+                             odometry_noise=args.odometry_noise, time_limit_s=args.time_limit))
         wall = time.perf_counter() - t0
         factor = rec.sim_time_s / wall
         factors.append(factor)
