@@ -112,11 +112,12 @@ def play(
     mapper = make_mapper(config.mapper, seed=config.seed)
     controller = load_controller(config.controller)
     info = ControllerInfo(config.seed, config.time_limit_s, CONTROL_PERIOD_S)
+    governor = make_governor(config)
     recorder = ReplayRecorder()  # always on: report.html needs it
     watchers = ObserverGroup([recorder, *(observers or [])])
     try:
         watchers.on_start(config)
-        stack = RobotStack(controller, mapper, info, make_governor(config))
+        stack = RobotStack(controller, mapper, info, governor)
         _loop(sim, stack, rec, progress, watchers, start_wall)
         rec.status = "completed"
     except ControllerError as exc:
