@@ -85,6 +85,10 @@ def main() -> None:
             fmt_s(median_time(explored)) if any(e is not None for e in explored) else "n/a",
             f"{statistics.median(acc):.4f}" if acc else "n/a",
         ]))
+    for c in controllers:
+        worst = sorted((r for r in rows if r["controller"] == c), key=lambda r: r["coverage"])[:3]
+        print(f"{c}: lowest coverage on " + ", ".join(
+            f"arena {r['arena']} ({r['coverage']:.4f})" for r in worst))
 
 
 if __name__ == "__main__":
