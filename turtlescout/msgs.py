@@ -10,6 +10,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 from enum import IntEnum
+from functools import lru_cache
 
 import numpy as np
 
@@ -32,8 +33,15 @@ class LaserScan:
 
     @property
     def angles(self) -> np.ndarray:
-        """Bearing of every beam in the sensor frame."""
-        return self.angle_min + self.angle_increment * np.arange(len(self.ranges))
+        """Bearing of every beam in the sensor frame (read-only, shared between scans)."""
+        return _beam_angles(self.angle_min, self.angle_increment, len(self.ranges))
+
+
+@lru_cache(maxsize=16)
+def _beam_angles(angle_min: float, increment: float, n: int) -> np.ndarray:
+    angles = angle_min + increment * np.arange(n)
+    angles.flags.writeable = False
+    return angles
 
 
 class Bumper(IntEnum):

@@ -74,9 +74,10 @@ class SpeedGovernor:
         self._remember_bumps(obs)
         if obs.time >= cfg.time_limit_s - 1e-9:
             return GovernorDecision(Twist(0.0, 0.0), False, "time limit")
-        near, reason = self.obstacle_near(obs)
-        if not near and cfg.hidden_low_walls:
+        if cfg.hidden_low_walls:  # near everywhere: no need to look
             near, reason = True, "floor not seen"
+        else:
+            near, reason = self.obstacle_near(obs)
         limit = cfg.near_speed if near else cfg.max_speed
         linear = min(max(cmd.linear_x, -limit), limit)
         return GovernorDecision(Twist(linear, cmd.angular_z), near, reason)
