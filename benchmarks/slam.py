@@ -29,7 +29,8 @@ from concurrent.futures import ProcessPoolExecutor
 import numpy as np
 
 from turtlescout import turtlebot2 as tb
-from turtlescout.contest.runner import TRAJECTORY_COLUMNS, RunConfig, play
+from turtlescout.bench.jobs import parse_seed_range
+from turtlescout.contest.runner import RunConfig, play
 from turtlescout.msgs import LaserScan
 from turtlescout.robot.mapping import base as mapping_base
 from turtlescout.robot.mapping.gmapping import (
@@ -44,17 +45,7 @@ MAPPERS = ("odometry", "gmapping")
 
 
 def seed_range(text: str) -> list[int]:
-    lo, _, hi = text.partition("-")
-    return list(range(int(lo), int(hi or lo) + 1))
-
-
-def pose_errors(trajectory) -> tuple[float, float]:
-    """RMSE over the run and final error (m) of the estimated against the true pose."""
-    tr = np.asarray(trajectory, dtype=float)
-    col = {name: i for i, name in enumerate(TRAJECTORY_COLUMNS)}
-    err = np.hypot(tr[:, col["est_x"]] - tr[:, col["true_x"]],
-                   tr[:, col["est_y"]] - tr[:, col["true_y"]])
-    return float(np.sqrt(np.mean(err**2))), float(err[-1])
+    return parse_seed_range(text, "--seeds")
 
 
 def one(job: tuple[int, str, str, str, float]) -> dict:
@@ -62,12 +53,11 @@ def one(job: tuple[int, str, str, str, float]) -> dict:
     rec = play(RunConfig(world=generate_arena(seed), controller=controller, mapper=mapper,
                          odometry_noise=noise, time_limit_s=limit))
     m = rec.metrics
-    rmse, final = pose_errors(rec.trajectory)
     return {
         "arena": seed, "mapper": mapper, "status": m["status"],
         "map_accuracy": m["map_accuracy"], "coverage": m["coverage"],
-        "pose_rmse_m": m.get("pose_rmse_m", rmse),
-        "final_pose_error_m": m.get("final_pose_error_m", final),
+        "pose_rmse_m": m["pose_rmse_m"],
+        "final_pose_error_m": m["final_pose_error_m"],
         "realtime_factor": m["realtime_factor"],
     }
 
