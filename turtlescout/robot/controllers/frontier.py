@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import enum
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -111,6 +111,8 @@ class Frontier:
         self._turn_sign = 1.0
         self._goal_since = 0.0
         self._costmap = None
+        self._last_bump: tuple[int, tuple[float, float]] | None = None
+        self._boxed_in = 0
 
     # -- helpers
     def _enter(self, state: State, now: float, status: str | None = None) -> None:
@@ -135,14 +137,23 @@ class Frontier:
                 a = yaw + math.radians(bearing)
                 r = tb.BASE_RADIUS + 0.03
                 px, py = x + r * math.cos(a), y + r * math.sin(a)
+                self._last_bump = (len(self.bumps), (px, py))
                 for s in np.linspace(-half, half, 13):
                     self.bumps.append((px - s * math.sin(a), py + s * math.cos(a)))
 
-    def _plan(self, obs: Observation):
-        """Costmap, travel times and ranked viewpoints (the current goal among them)."""
+    def _plan(self, obs: Observation, relaxed: bool = False):
+        """Costmap, travel times and ranked viewpoints (the current goal among them).
+
+        ``relaxed`` shrinks the safety margins to the bare robot radius plus 3 cm, to
+        find a way out of a pocket the full margins close off.
+        """
         x, y, yaw = self._pose(obs)
         bumps = np.asarray(self.bumps) if self.bumps else None
-        cm = build_costmap(obs.map, bumps, (x, y), self.params.costmap)
+        params = self.params.costmap
+        if relaxed:
+            params = replace(params, inflation=tb.BASE_RADIUS + 0.03,
+                             unknown_clearance=tb.BASE_RADIUS)
+        cm = build_costmap(obs.map, bumps, (x, y), params)
         self._costmap = cm
         times = TravelTimes(cm, cm.cell(x, y))
         self._expire_blacklist(obs.map)
@@ -183,11 +194,31 @@ class Frontier:
         if times.start == (-1, -1):  # boxed in by the inflation: get out first
             self._enter(State.RECOVER, now, "recover: inside the inflation")
             return self._do_recover(obs)
+        if not ranked and self._last_bump is not None:
+            # The wall guessed at the last bump may have cut the robot off: keep only
+            # the contact point and look again before calling the arena done.
+            start, contact = self._last_bump
+            del self.bumps[start:start + 13]
+            self.bumps.append(contact)
+            self._last_bump = None
+            cm, times, ranked = self._plan(obs)
+        reachable = np.count_nonzero(np.isfinite(times.seconds))
+        if not ranked and reachable < 0.25 * np.count_nonzero(cm.traversable):
+            cm, times, ranked = self._plan(obs, relaxed=True)
+            reachable = np.count_nonzero(np.isfinite(times.seconds))
+        if (not ranked and reachable < 0.25 * np.count_nonzero(cm.traversable)
+                and self._boxed_in < 3):
+            # Boxed into a pocket of the costmap (after a bump, say): not done yet.
+            self._boxed_in += 1
+            self._turn_sign = -self._turn_sign
+            self._enter(State.RECOVER, now, "recover: boxed in")
+            return self._do_recover(obs)
         if not ranked:
             self.explored_at_s = now
             self.goal, self.path = None, None
             self._enter(State.FINISHED, now, "finished: no view worth it")
             return Twist()
+        self._boxed_in = 0
         self._set_goal(ranked[0], cm, times, now)
         return self.step(obs) if self.state is State.LOOK else self._do_travel(obs)
 
