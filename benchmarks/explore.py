@@ -2,6 +2,7 @@
 
     python3 benchmarks/explore.py [--seeds 1000-1049] [--controllers frontier,team7,wander]
                                   [--odometry-noise gazebo] [--mapper ...] [--workers 2]
+                                  [--csv runs.csv]
 
 900 s each. Prints, per controller, the median and minimum coverage, the median T90,
 T95 and T99 (never reached counts as infinitely late), the mean speed violation,
@@ -12,9 +13,11 @@ the median ``explored_at_s`` (when the explorer declared itself done).
 from __future__ import annotations
 
 import argparse
+import csv
 import math
 import statistics
 from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
 
 from turtlescout.bench.jobs import parse_seed_range
 from turtlescout.contest.runner import RunConfig, play
@@ -56,12 +59,18 @@ def main() -> None:
     parser.add_argument("--odometry-noise", default="gazebo")
     parser.add_argument("--time-limit", type=float, default=900.0)
     parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--csv", type=Path, help="also write one row per run to this file")
     args = parser.parse_args()
     controllers = args.controllers.split(",")
     jobs = [(s, c, args.mapper, args.odometry_noise, args.time_limit)
             for c in controllers for s in args.seeds]
     with ProcessPoolExecutor(args.workers) as pool:
         rows = list(pool.map(one, jobs))
+    if args.csv:
+        with args.csv.open("w", newline="") as f:
+            writer = csv.DictWriter(f, fieldnames=["arena", "controller", *KEYS])
+            writer.writeheader()
+            writer.writerows(rows)
     print(f"{len(args.seeds)} arenas, {args.time_limit:.0f} s, {args.odometry_noise} odometry, "
           f"mapper {args.mapper or 'default'}")
     header = ("controller", "cov med", "cov min", "T90", "T95", "T99", "viol s", "viol>0",
@@ -89,6 +98,11 @@ def main() -> None:
         worst = sorted((r for r in rows if r["controller"] == c), key=lambda r: r["coverage"])[:3]
         print(f"{c}: lowest coverage on " + ", ".join(
             f"arena {r['arena']} ({r['coverage']:.4f})" for r in worst))
+        hit = [r for r in rows if r["controller"] == c and r["visible_collisions"] > 0]
+        if hit:
+            print(f"{c}: collisions on " + ", ".join(
+                f"arena {r['arena']} ({r['visible_collisions']})" for r in hit[:10])
+                + (" ..." if len(hit) > 10 else ""))
 
 
 if __name__ == "__main__":

@@ -12,6 +12,8 @@ from turtlescout.robot.controllers.frontier import Frontier, State
 from turtlescout.robot.planning.costmap import build_costmap
 from turtlescout.robot.planning.frontiers import find_frontiers
 from turtlescout.robot.planning.info_gain import fov_gains, ray_gains
+from turtlescout.robot.planning.travel_time import TravelTimes
+from turtlescout.robot.planning.viewpoints import ViewpointParams, candidate_cells, rank_viewpoints
 from turtlescout.world.model import Pose2D, World
 
 
@@ -76,6 +78,61 @@ def test_costmap_inflates_obstacles_by_the_robot():
     # cells closer than 0.248 m to the wall row are not traversable: 4 on each side
     assert blocked.min() >= 30 - cm.i0 - 5 and blocked.max() <= 30 - cm.i0 + 5
     assert row[30 - cm.i0 - 6] and row[30 - cm.i0 + 6]
+
+
+def bent_corridor() -> OccupancyGrid:
+    """A 6.4 m map, all seen but the far leg of an L-shaped corridor in the north-west.
+
+    The corridor goes north from the hall and turns west; its west leg can be looked
+    into only from the small bend, which a coarse candidate lattice steps over.
+    """
+    data = np.zeros((128, 128), dtype=np.int8)
+    data[[0, -1], :] = 100
+    data[:, [0, -1]] = 100
+    data[115:, :] = 100  # solid north strip
+    data[80:104, 60:63] = 100  # west wall of the north-going leg
+    data[101:104, :63] = 100  # south wall of the west leg
+    data[80:115, 74:77] = 100  # east wall
+    data[104:115, 1:56] = -1  # the west leg, unseen: 1.5 m²
+    return OccupancyGrid(0.0, 0.05, -3.2, -3.2, data)
+
+
+def best_gain(grid, robot_xy, params) -> float:
+    cm = build_costmap(grid, None, robot_xy)
+    times = TravelTimes(cm, cm.cell(*robot_xy))
+    return max((v.gain for v in rank_viewpoints(grid, cm, times, 0.0, params)), default=0.0)
+
+
+def test_frontier_anchors_find_the_view_into_a_bent_corridor():
+    grid = bent_corridor()
+    assert best_gain(grid, (2.0, -2.0), ViewpointParams()) > 1.0
+    # The lattice alone (no anchors) finds no view at all: the arena would be "done".
+    assert best_gain(grid, (2.0, -2.0), ViewpointParams(max_anchors=0)) == 0.0
+
+
+def test_views_keep_clear_of_unknown_cells_but_the_robot_may_look_from_where_it_is():
+    grid = bent_corridor()
+    start = (-0.25, 2.05)  # in the bend, 0.2 m from the unseen leg
+    cm = build_costmap(grid, None, start)
+    times = TravelTimes(cm, cm.cell(*start))
+    params = ViewpointParams()
+    rows, cols = candidate_cells(cm, times, params)
+    assert (rows[0], cols[0]) == times.start
+    assert cm.to_unknown[times.start] < params.unknown_clearance
+    assert np.all(cm.to_unknown[rows[1:], cols[1:]] > params.unknown_clearance)
+
+
+def test_no_driving_ahead_into_a_mapped_obstacle_inside_the_inflation():
+    data = np.zeros((60, 60), dtype=np.int8)
+    data[30, :] = 100  # a wall along y = 0.025
+    controller = Frontier()
+    controller._costmap = build_costmap(grid_of(data))
+    y = 0.025 - 0.23  # the robot centre 0.23 m from the wall cells: inside the inflation
+    assert controller._blocked_ahead(0.0, y, math.pi / 2)  # facing it
+    assert controller._blocked_ahead(0.0, y, math.pi / 2 - 0.8)  # at 46° to it
+    assert not controller._blocked_ahead(0.0, y, 0.0)  # along it
+    assert not controller._blocked_ahead(0.0, y, -math.pi / 2)  # away from it
+    assert not controller._blocked_ahead(0.0, y - 0.1, math.pi / 2)  # 0.33 m away
 
 
 # -- explore_lite's failures --------------------------------------------------------------------

@@ -57,6 +57,9 @@ class FrontierParams:
     blacklist_change_cells: int = 20  # known cells within 1 m that must change to expire
     poor_look_fraction: float = 0.25  # a look revealing less than this of its promise
     look_timeout_s: float = 15.0
+    # No driving ahead while a mapped obstacle is in the corridor the disk would sweep.
+    swept_half_width: float = tb.BASE_RADIUS + 0.04
+    swept_length: float = tb.BASE_RADIUS + 0.08
     costmap: CostmapParams = field(default_factory=CostmapParams)
     viewpoints: ViewpointParams = field(default_factory=ViewpointParams)
 
@@ -149,17 +152,18 @@ class Frontier:
         """
         x, y, yaw = self._pose(obs)
         bumps = np.asarray(self.bumps) if self.bumps else None
-        params = self.params.costmap
+        params, views = self.params.costmap, self.params.viewpoints
         if relaxed:
             params = replace(params, inflation=tb.BASE_RADIUS + 0.03,
                              unknown_clearance=tb.BASE_RADIUS)
+            views = replace(views, unknown_clearance=tb.BASE_RADIUS + 0.03)
         cm = build_costmap(obs.map, bumps, (x, y), params)
         self._costmap = cm
         times = TravelTimes(cm, cm.cell(x, y))
         self._expire_blacklist(obs.map)
         excluded = [(b.x, b.y, self.params.blacklist_radius) for b in self.blacklist]
         keep = [(self.goal.x, self.goal.y)] if self.goal is not None else None
-        ranked = rank_viewpoints(obs.map, cm, times, yaw, self.params.viewpoints, excluded, keep)
+        ranked = rank_viewpoints(obs.map, cm, times, yaw, views, excluded, keep)
         return cm, times, ranked
 
     def _expire_blacklist(self, grid: OccupancyGrid) -> None:
@@ -282,7 +286,34 @@ class Frontier:
             return self._do_recover(obs)
         cmd, _ = pursue(self.path, x, y, yaw, p.lookahead, p.speed,
                         segment_clear=self._segment_clear)
+        if cmd.linear_x > 0.0 and self._blocked_ahead(x, y, yaw):
+            # Inside the inflation (a wall end mapped late, say): turn toward the path
+            # in place until driving ahead no longer brushes the obstacle.
+            return Twist(0.0, math.copysign(p.viewpoints.turn_rate, cmd.angular_z or 1.0))
         return cmd
+
+    def _blocked_ahead(self, x: float, y: float, yaw: float) -> bool:
+        """Whether a mapped obstacle lies in the corridor the robot disk sweeps ahead.
+
+        The corridor is ``swept_half_width`` to either side and ``swept_length`` long,
+        measured from the robot centre to obstacle cell centres of the last costmap.
+        """
+        cm, p = self._costmap, self.params
+        if cm is None:
+            return False
+        res = cm.grid.resolution
+        n = int(math.ceil(p.swept_length / res)) + 1
+        ci, cj = cm.cell(x, y)
+        h, w = cm.shape
+        i0, j0 = max(ci - n, 0), max(cj - n, 0)
+        rows, cols = np.nonzero(cm.clearance[i0: min(ci + n + 1, h), j0: min(cj + n + 1, w)] == 0)
+        if len(rows) == 0:
+            return False
+        ox, oy = cm.centre(rows + i0, cols + j0)
+        ahead = (ox - x) * math.cos(yaw) + (oy - y) * math.sin(yaw)
+        side = -(ox - x) * math.sin(yaw) + (oy - y) * math.cos(yaw)
+        return bool(np.any((ahead > 0) & (ahead < p.swept_length)
+                           & (np.abs(side) < p.swept_half_width)))
 
     def _segment_clear(self, x0: float, y0: float, x1: float, y1: float) -> bool:
         """Whether the straight line stays on traversable cells of the last costmap."""

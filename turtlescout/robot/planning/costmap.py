@@ -40,6 +40,7 @@ class Costmap:
     traversable : bool (h, w)
     seconds_per_m : float (h, w), inf where not traversable
     clearance : float (h, w), metres from each cell centre to the nearest obstacle cell
+    to_unknown : float (h, w), metres from each cell centre to the nearest unknown cell
     """
 
     grid: OccupancyGrid
@@ -48,6 +49,7 @@ class Costmap:
     traversable: np.ndarray
     seconds_per_m: np.ndarray
     clearance: np.ndarray
+    to_unknown: np.ndarray
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -114,11 +116,11 @@ def build_costmap(
         else np.full(data.shape, np.inf)
     )
     unknown = ~(free | occupied)
-    if unknown.any():
-        to_unknown = ndimage.distance_transform_edt(~unknown) * res
-        traversable = free & (clearance > p.inflation) & (to_unknown > p.unknown_clearance)
-    else:
-        traversable = free & (clearance > p.inflation)
+    to_unknown = (
+        ndimage.distance_transform_edt(~unknown) * res if unknown.any()
+        else np.full(data.shape, np.inf)
+    )
+    traversable = free & (clearance > p.inflation) & (to_unknown > p.unknown_clearance)
     spm = np.where(clearance > p.slow_within, 1.0 / p.fast_speed, 1.0 / p.slow_speed)
     spm = np.where(traversable, spm, np.inf)
-    return Costmap(grid, int(i0), int(j0), traversable, spm, clearance)
+    return Costmap(grid, int(i0), int(j0), traversable, spm, clearance, to_unknown)

@@ -34,7 +34,21 @@ def frontier_mask(data: np.ndarray) -> np.ndarray:
     return (data == OccupancyGrid.FREE) & near_unknown
 
 
-def find_frontiers(grid: OccupancyGrid, min_size: int = 3) -> list[Frontier]:
+MIN_CLUSTER_CELLS = 3  # smaller clusters are noise: a lone free cell, a beam's stray end
+
+
+def frontier_clusters(data: np.ndarray, min_size: int = MIN_CLUSTER_CELLS) -> np.ndarray:
+    """Mask of the frontier cells in 8-connected clusters of at least ``min_size`` cells."""
+    labels, n = ndimage.label(frontier_mask(data), structure=EIGHT)
+    if n == 0:
+        return np.zeros(data.shape, dtype=bool)
+    sizes = np.bincount(labels.ravel())
+    big = sizes >= min_size
+    big[0] = False
+    return big[labels]
+
+
+def find_frontiers(grid: OccupancyGrid, min_size: int = MIN_CLUSTER_CELLS) -> list[Frontier]:
     """8-connected frontier clusters of at least ``min_size`` cells, largest first."""
     labels, n = ndimage.label(frontier_mask(grid.data), structure=EIGHT)
     if n == 0:

@@ -22,7 +22,7 @@ from scipy import ndimage
 from turtlescout import turtlebot2 as tb
 from turtlescout.msgs import OccupancyGrid
 from turtlescout.robot.planning.costmap import Costmap
-from turtlescout.robot.planning.frontiers import frontier_mask
+from turtlescout.robot.planning.frontiers import frontier_clusters
 from turtlescout.robot.planning.info_gain import fov_gains, ray_gains
 from turtlescout.robot.planning.travel_time import TravelTimes
 
@@ -31,6 +31,11 @@ from turtlescout.robot.planning.travel_time import TravelTimes
 class ViewpointParams:
     lattice: int = 4  # candidate spacing, cells
     max_candidates: int = 250  # the lattice is coarsened beyond this
+    # Views are taken this far from unknown cells (the costmap lets the robot pass
+    # closer): what is unknown beside a view spot may be the unseen end of a wall.
+    unknown_clearance: float = tb.BASE_RADIUS + 0.07
+    anchor_block: int = 2  # cells; one frontier anchor per block ...
+    max_anchors: int = 80  # ... and blocks are doubled beyond this many
     n_rays: int = 72
     area_per_second: float = 0.05  # lambda, m² per s
     min_gain: float = 0.06  # m², below this a view is not worth it
@@ -58,18 +63,31 @@ def candidate_cells(
     keep: list[tuple[float, float]] | None = None,
     max_range: float = tb.SCAN_RANGE_MAX,
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Reachable lattice cells within scan range of a frontier.
+    """Reachable cells to look from: the start, ``keep``, anchors and a lattice.
 
-    The lattice is fixed to the map grid, so candidates stay put as the map grows, and
-    is coarsened until at most ``max_candidates`` remain; the start and the cells of
-    the map-frame points ``keep`` (the current goal) are always included.
+    All but the start and ``keep`` lie farther than ``params.unknown_clearance`` from
+    unknown cells.
+
+    * The start and the cells of the map-frame points ``keep`` (the current goal) are
+      always included.
+    * *Anchors*: for every frontier cell, the reachable cell nearest to it, i.e. the
+      closest the robot can get. They find the narrow spots (a corridor behind a wall,
+      a gap's mouth) that a coarse lattice steps over; thinned to one per block of
+      cells, coarsened until at most ``max_anchors`` remain.
+    * A lattice over the reachable cells within scan range of a frontier, fixed to the
+      map grid so candidates stay put as the map grows, coarsened until at most
+      ``max_candidates`` remain.
+
+    Frontier cells count only in clusters of at least
+    :data:`~turtlescout.robot.planning.frontiers.MIN_CLUSTER_CELLS`.
     """
     g = costmap.grid
     h, w = costmap.shape
     window = g.data[costmap.i0: costmap.i0 + h, costmap.j0: costmap.j0 + w]
-    frontier = frontier_mask(window)
-    reachable = np.isfinite(times.seconds)
-    if not frontier.any():
+    frontier = frontier_clusters(window)
+    in_reach = np.isfinite(times.seconds)
+    reachable = in_reach & (costmap.to_unknown > params.unknown_clearance)
+    if not frontier.any() or not in_reach.any():
         return np.zeros(0, int), np.zeros(0, int)
     to_frontier = ndimage.distance_transform_edt(~frontier) * g.resolution
     ii, jj = np.mgrid[:h, :w]
@@ -78,16 +96,35 @@ def candidate_cells(
         if costmap.inside(*cell):
             must[cell] = True
     near = reachable & (to_frontier <= max_range)
-    # The coarsest lattice needed to stay within max_candidates, spread evenly.
+
+    anchor_i = anchor_j = np.zeros(0, dtype=np.intp)
+    if reachable.any():
+        to_reachable, (ni, nj) = ndimage.distance_transform_edt(~reachable,
+                                                                return_indices=True)
+        fr, fc = np.nonzero(frontier & (to_reachable * g.resolution <= max_range))
+        anchor_i, anchor_j = ni[fr, fc], nj[fr, fc]
+    block, first = params.anchor_block, np.zeros(0, dtype=np.intp)
+    while params.max_anchors > 0:
+        key = (anchor_i // block) * (w // block + 1) + anchor_j // block
+        _, first = np.unique(key, return_index=True)
+        if len(first) <= params.max_anchors:
+            break
+        block *= 2
+    anchors = np.zeros((h, w), dtype=bool)
+    anchors[anchor_i[first], anchor_j[first]] = True
+    anchors &= ~must
+
     n = params.lattice
     while True:
         lattice = ((ii + costmap.i0) % n == 0) & ((jj + costmap.j0) % n == 0)
-        rows, cols = np.nonzero(near & lattice & ~must)
+        rows, cols = np.nonzero(near & lattice & ~must & ~anchors)
         if len(rows) <= params.max_candidates:
             break
         n += 2
-    must_rows, must_cols = np.nonzero(near & must)
-    return np.concatenate([must_rows, rows]), np.concatenate([must_cols, cols])
+    must_rows, must_cols = np.nonzero(in_reach & (to_frontier <= max_range) & must)
+    anchor_rows, anchor_cols = np.nonzero(anchors)
+    return (np.concatenate([must_rows, anchor_rows, rows]),
+            np.concatenate([must_cols, anchor_cols, cols]))
 
 
 def rank_viewpoints(
