@@ -112,27 +112,27 @@ def test_frontier_anchors_find_the_view_into_a_bent_corridor():
 
 def test_views_keep_clear_of_unknown_cells_but_the_robot_may_look_from_where_it_is():
     grid = bent_corridor()
-    start = (-0.25, 2.05)  # in the bend, 0.2 m from the unseen leg
+    start = (-0.15, 2.05)  # in the bend, near the unseen leg
     cm = build_costmap(grid, None, start)
     times = TravelTimes(cm, cm.cell(*start))
-    params = ViewpointParams()
+    params = ViewpointParams(unknown_clearance=0.5)
     rows, cols = candidate_cells(cm, times, params)
     assert (rows[0], cols[0]) == times.start
     assert cm.to_unknown[times.start] < params.unknown_clearance
     assert np.all(cm.to_unknown[rows[1:], cols[1:]] > params.unknown_clearance)
 
 
-def test_no_driving_ahead_into_a_mapped_obstacle_inside_the_inflation():
+def test_no_driving_ahead_while_a_mapped_obstacle_is_in_the_swept_strip():
     data = np.zeros((60, 60), dtype=np.int8)
     data[30, :] = 100  # a wall along y = 0.025
     controller = Frontier()
     controller._costmap = build_costmap(grid_of(data))
-    y = 0.025 - 0.23  # the robot centre 0.23 m from the wall cells: inside the inflation
+    y = 0.025 - 0.26  # the robot centre 0.26 m from the wall cells
     assert controller._blocked_ahead(0.0, y, math.pi / 2)  # facing it
     assert controller._blocked_ahead(0.0, y, math.pi / 2 - 0.8)  # at 46° to it
     assert not controller._blocked_ahead(0.0, y, 0.0)  # along it
     assert not controller._blocked_ahead(0.0, y, -math.pi / 2)  # away from it
-    assert not controller._blocked_ahead(0.0, y - 0.1, math.pi / 2)  # 0.33 m away
+    assert not controller._blocked_ahead(0.0, y - 0.1, math.pi / 2)  # 0.36 m away
 
 
 # -- explore_lite's failures --------------------------------------------------------------------

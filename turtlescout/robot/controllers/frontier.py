@@ -58,8 +58,9 @@ class FrontierParams:
     poor_look_fraction: float = 0.25  # a look revealing less than this of its promise
     look_timeout_s: float = 15.0
     # No driving ahead while a mapped obstacle is in the corridor the disk would sweep.
-    swept_half_width: float = tb.BASE_RADIUS + 0.04
-    swept_length: float = tb.BASE_RADIUS + 0.08
+    # Wall ends map short by a cell or two, so the strip is as wide as the inflation.
+    swept_half_width: float = tb.BASE_RADIUS + 0.07
+    swept_length: float = tb.BASE_RADIUS + 0.10
     costmap: CostmapParams = field(default_factory=CostmapParams)
     viewpoints: ViewpointParams = field(default_factory=ViewpointParams)
 

@@ -24,7 +24,7 @@ class CostmapParams:
     """Distances in metres from the robot centre to the nearest obstacle cell centre."""
 
     inflation: float = tb.BASE_RADIUS + 0.07  # closer is lethal
-    unknown_clearance: float = tb.BASE_RADIUS + 0.02
+    unknown_clearance: float = tb.BASE_RADIUS + 0.05
     slow_within: float = tb.BASE_RADIUS + tb.NEAR_CLEARANCE + 0.15  # governor zone
     fast_speed: float = tb.MAX_SPEED
     slow_speed: float = tb.NEAR_SPEED
@@ -80,8 +80,9 @@ def build_costmap(
     """Costmap of the known part of ``grid``.
 
     ``extra_obstacles`` (N, 2) are map-frame points to treat as occupied (bump marks).
-    Cells within one robot radius of ``robot_xy`` count as free even if unknown: the
-    robot is standing there, and the scan cannot see its own surroundings under 0.45 m.
+    Unknown cells within ``unknown_clearance`` plus a cell of ``robot_xy`` count as free:
+    the robot is standing there (the generator and the robot's own moves leave it
+    room), and the scan cannot see its own surroundings under 0.45 m.
     """
     p = params or CostmapParams()
     res = grid.resolution
@@ -109,7 +110,7 @@ def build_costmap(
         ii, jj = np.ogrid[: data.shape[0], : data.shape[1]]
         cx = grid.origin_x + (jj + j0 + 0.5) * res
         cy = grid.origin_y + (ii + i0 + 0.5) * res
-        around = np.hypot(cx - robot_xy[0], cy - robot_xy[1]) <= tb.BASE_RADIUS
+        around = np.hypot(cx - robot_xy[0], cy - robot_xy[1]) <= p.unknown_clearance + res
         free = free | (around & ~occupied)
     clearance = (
         ndimage.distance_transform_edt(~occupied) * res if occupied.any()

@@ -9,6 +9,8 @@ Utility of a viewpoint ``v`` with look mode ``m`` (face the best heading, or spi
 speeds, ``T_turn`` the time to turn to the heading (or to spin a full turn), and
 ``lambda`` the area one second of driving is worth (m²/s). Candidates with
 ``G < min_gain`` are not worth a visit; when none is left, exploration is done.
+Candidates are a lattice plus one *anchor* per frontier spot, the nearest reachable
+cell (:func:`candidate_cells`).
 """
 
 from __future__ import annotations
