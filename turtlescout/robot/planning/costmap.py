@@ -80,9 +80,9 @@ def build_costmap(
     """Costmap of the known part of ``grid``.
 
     ``extra_obstacles`` (N, 2) are map-frame points to treat as occupied (bump marks).
-    Unknown cells within ``unknown_clearance`` plus a cell of ``robot_xy`` count as free:
-    the robot is standing there (the generator and the robot's own moves leave it
-    room), and the scan cannot see its own surroundings under 0.45 m.
+    Cells within one robot radius of ``robot_xy`` count as free even if unknown, and as
+    traversable unless inflated obstacles cover them: the robot is standing there, and
+    the scan cannot see its own surroundings under 0.45 m.
     """
     p = params or CostmapParams()
     res = grid.resolution
@@ -110,7 +110,7 @@ def build_costmap(
         ii, jj = np.ogrid[: data.shape[0], : data.shape[1]]
         cx = grid.origin_x + (jj + j0 + 0.5) * res
         cy = grid.origin_y + (ii + i0 + 0.5) * res
-        around = np.hypot(cx - robot_xy[0], cy - robot_xy[1]) <= p.unknown_clearance + res
+        around = np.hypot(cx - robot_xy[0], cy - robot_xy[1]) <= tb.BASE_RADIUS
         free = free | (around & ~occupied)
     clearance = (
         ndimage.distance_transform_edt(~occupied) * res if occupied.any()
@@ -122,6 +122,8 @@ def build_costmap(
         else np.full(data.shape, np.inf)
     )
     traversable = free & (clearance > p.inflation) & (to_unknown > p.unknown_clearance)
+    if robot_xy is not None:  # the robot may always move off the spot it stands on
+        traversable |= around & free & (clearance > p.inflation)
     spm = np.where(clearance > p.slow_within, 1.0 / p.fast_speed, 1.0 / p.slow_speed)
     spm = np.where(traversable, spm, np.inf)
     return Costmap(grid, int(i0), int(j0), traversable, spm, clearance, to_unknown)
