@@ -12,8 +12,9 @@ States::
 
 PLAN ranks viewpoints (:mod:`turtlescout.robot.planning.viewpoints`) on the
 inflated costmap; TRAVEL follows the Dijkstra path by pure pursuit and replans about
-once a second, switching goal only when another is clearly better (hysteresis).
-Blacklisted places expire once the map around them changes.
+once a second, switching goal only when another is clearly better (hysteresis); it
+turns in place rather than drive ahead while a mapped obstacle lies in the strip its
+body would sweep. Blacklisted places expire once the map around them changes.
 """
 
 from __future__ import annotations
@@ -288,8 +289,8 @@ class Frontier:
         cmd, _ = pursue(self.path, x, y, yaw, p.lookahead, p.speed,
                         segment_clear=self._segment_clear)
         if cmd.linear_x > 0.0 and self._blocked_ahead(x, y, yaw):
-            # Inside the inflation (a wall end mapped late, say): turn toward the path
-            # in place until driving ahead no longer brushes the obstacle.
+            # A mapped obstacle in the strip ahead (a wall end mapped late, say): turn
+            # toward the path in place until the strip is clear.
             return Twist(0.0, math.copysign(p.viewpoints.turn_rate, cmd.angular_z or 1.0))
         return cmd
 
