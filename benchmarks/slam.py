@@ -31,7 +31,6 @@ import numpy as np
 from turtlescout import turtlebot2 as tb
 from turtlescout.bench.jobs import parse_seed_range
 from turtlescout.contest.runner import RunConfig, play
-from turtlescout.msgs import LaserScan
 from turtlescout.robot.mapping import base as mapping_base
 from turtlescout.robot.mapping.gmapping import (
     TURTLEBOT_PARTICLES,
@@ -39,6 +38,7 @@ from turtlescout.robot.mapping.gmapping import (
     GMappingParams,
 )
 from turtlescout.robot.mapping.scan_matcher import MOVES, MatchSettings, ScanMatcher
+from turtlescout.sim.segment_scan import segment_scan as cast
 from turtlescout.world.generator import generate_arena
 
 MAPPERS = ("odometry", "gmapping")
@@ -175,38 +175,6 @@ def speed_and_memory(args) -> None:
 
 
 # -- 4. the scan matcher against GMapping's ------------------------------------------------
-def _box(cx, cy, sx, sy):
-    x0, x1, y0, y1 = cx - sx / 2, cx + sx / 2, cy - sy / 2, cy + sy / 2
-    return [(x0, y0, x1, y0), (x1, y0, x1, y1), (x1, y1, x0, y1), (x0, y1, x0, y0)]
-
-
-ROOM = (
-    _box(0.0, 0.0, 4.0, 3.0) + _box(1.0, 0.6, 0.3, 0.5) + _box(-0.9, -0.7, 0.4, 0.3)
-    + _box(1.1, -0.8, 0.25, 0.25) + _box(-1.0, 0.8, 0.6, 0.2) + _box(0.2, 1.1, 0.2, 0.2)
-    + _box(0.3, -1.0, 0.3, 0.2)
-)
-
-
-def cast(pose) -> LaserScan:
-    x, y, yaw = pose
-    sx, sy = x + tb.SCAN_OFFSET_X * math.cos(yaw), y + tb.SCAN_OFFSET_X * math.sin(yaw)
-    ang = tb.SCAN_ANGLE_MIN + tb.SCAN_ANGLE_INCREMENT * np.arange(tb.SCAN_BEAMS)
-    dx, dy = np.cos(ang + yaw), np.sin(ang + yaw)
-    best = np.full(ang.size, np.inf)
-    for ax, ay, bx, by in ROOM:
-        ex, ey = bx - ax, by - ay
-        den = dx * ey - dy * ex
-        with np.errstate(divide="ignore", invalid="ignore"):
-            t = ((ax - sx) * ey - (ay - sy) * ex) / den
-            u = ((ax - sx) * dy - (ay - sy) * dx) / den
-        ok = (np.abs(den) > 1e-12) & (t > 0) & (u >= 0) & (u <= 1)
-        best = np.where(ok & (t < best), t, best)
-    depth = best * np.cos(ang)
-    r = np.where((depth < tb.SCAN_RANGE_MIN) | (depth > tb.SCAN_RANGE_MAX), np.nan, best)
-    return LaserScan(0.0, tb.SCAN_ANGLE_MIN, tb.SCAN_ANGLE_MAX, tb.SCAN_ANGLE_INCREMENT,
-                     tb.SCAN_RANGE_MIN, tb.SCAN_RANGE_MAX, r)
-
-
 class ReferenceMatcher:
     """GMapping's ``ScanMatcher::score`` and ``optimize``, one pose at a time, on the
     hit/visit counts of particle 0 of ``m`` and the mean of the hit points ``x, y``

@@ -1,7 +1,8 @@
 """The gmapping mapper: scan matcher, resampling, tiles, determinism, bumper layer, NaN scans.
 
-Scans come from a small ray caster over a synthetic room of boxes, so that the
-truth is known exactly and no simulator is needed.
+Scans come from a small ray caster over a synthetic room of boxes
+(:mod:`turtlescout.sim.segment_scan`), so that the truth is known exactly and no
+simulator is needed.
 """
 
 from __future__ import annotations
@@ -24,41 +25,10 @@ from turtlescout.robot.mapping.resampling import (
 )
 from turtlescout.robot.mapping.scan_matcher import MatchSettings, ScanMatcher
 from turtlescout.robot.mapping.tiles import TileStore
+from turtlescout.sim.segment_scan import segment_scan as cast
 
 
 # -- a synthetic room and its scans ----------------------------------------------------
-def box(cx: float, cy: float, sx: float, sy: float) -> list[tuple[float, float, float, float]]:
-    x0, x1, y0, y1 = cx - sx / 2, cx + sx / 2, cy - sy / 2, cy + sy / 2
-    return [(x0, y0, x1, y0), (x1, y0, x1, y1), (x1, y1, x0, y1), (x0, y1, x0, y0)]
-
-
-ROOM = (
-    box(0.0, 0.0, 4.0, 3.0) + box(1.0, 0.6, 0.3, 0.5) + box(-0.9, -0.7, 0.4, 0.3)
-    + box(1.1, -0.8, 0.25, 0.25) + box(-1.0, 0.8, 0.6, 0.2) + box(0.2, 1.1, 0.2, 0.2)
-    + box(0.3, -1.0, 0.3, 0.2)
-)
-
-
-def cast(pose, segments=ROOM, stamp: float = 0.0) -> LaserScan:
-    """The Kinect scan from base pose ``pose`` (NaN outside the depth limits)."""
-    x, y, yaw = pose
-    sx, sy = x + tb.SCAN_OFFSET_X * math.cos(yaw), y + tb.SCAN_OFFSET_X * math.sin(yaw)
-    ang = tb.SCAN_ANGLE_MIN + tb.SCAN_ANGLE_INCREMENT * np.arange(tb.SCAN_BEAMS)
-    dx, dy = np.cos(ang + yaw), np.sin(ang + yaw)
-    best = np.full(ang.size, np.inf)
-    for ax, ay, bx, by in segments:
-        ex, ey = bx - ax, by - ay
-        den = dx * ey - dy * ex
-        with np.errstate(divide="ignore", invalid="ignore"):
-            t = ((ax - sx) * ey - (ay - sy) * ex) / den
-            u = ((ax - sx) * dy - (ay - sy) * dx) / den
-        ok = (np.abs(den) > 1e-12) & (t > 0) & (u >= 0) & (u <= 1)
-        best = np.where(ok & (t < best), t, best)
-    depth = best * np.cos(ang)
-    r = np.where((depth < tb.SCAN_RANGE_MIN) | (depth > tb.SCAN_RANGE_MAX), np.nan, best)
-    return scan_of(r, stamp)
-
-
 def scan_of(ranges, stamp: float = 0.0) -> LaserScan:
     return LaserScan(stamp, tb.SCAN_ANGLE_MIN, tb.SCAN_ANGLE_MAX, tb.SCAN_ANGLE_INCREMENT,
                      tb.SCAN_RANGE_MIN, tb.SCAN_RANGE_MAX, np.asarray(ranges, float))

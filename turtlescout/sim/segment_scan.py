@@ -1,0 +1,52 @@
+"""An ideal Kinect scan of a flat world of line segments: no physics, no noise.
+
+For unit tests and timings of the mapping code, where a full MuJoCo world would only
+be slower. ``MATCHER_ROOM`` is the small furnished room that the gmapping tests and
+``benchmarks/slam.py`` match scans against.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from turtlescout import turtlebot2 as tb
+from turtlescout.msgs import LaserScan
+
+Segment = tuple[float, float, float, float]  # x0, y0, x1, y1
+
+
+def box_segments(cx: float, cy: float, sx: float, sy: float) -> list[Segment]:
+    """The four sides of an axis-aligned box of size ``sx`` x ``sy`` centred at (cx, cy)."""
+    x0, x1, y0, y1 = cx - sx / 2, cx + sx / 2, cy - sy / 2, cy + sy / 2
+    return [(x0, y0, x1, y0), (x1, y0, x1, y1), (x1, y1, x0, y1), (x0, y1, x0, y0)]
+
+
+MATCHER_ROOM: tuple[Segment, ...] = tuple(
+    box_segments(0.0, 0.0, 4.0, 3.0) + box_segments(1.0, 0.6, 0.3, 0.5)
+    + box_segments(-0.9, -0.7, 0.4, 0.3) + box_segments(1.1, -0.8, 0.25, 0.25)
+    + box_segments(-1.0, 0.8, 0.6, 0.2) + box_segments(0.2, 1.1, 0.2, 0.2)
+    + box_segments(0.3, -1.0, 0.3, 0.2)
+)
+
+
+def segment_scan(pose, segments=MATCHER_ROOM, stamp: float = 0.0) -> LaserScan:
+    """The Kinect scan from base pose ``(x, y, yaw)`` (NaN outside the depth limits)."""
+    x, y, yaw = pose
+    sx, sy = x + tb.SCAN_OFFSET_X * math.cos(yaw), y + tb.SCAN_OFFSET_X * math.sin(yaw)
+    ang = tb.SCAN_ANGLE_MIN + tb.SCAN_ANGLE_INCREMENT * np.arange(tb.SCAN_BEAMS)
+    dx, dy = np.cos(ang + yaw), np.sin(ang + yaw)
+    best = np.full(ang.size, np.inf)
+    for ax, ay, bx, by in segments:
+        ex, ey = bx - ax, by - ay
+        den = dx * ey - dy * ex
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t = ((ax - sx) * ey - (ay - sy) * ex) / den
+            u = ((ax - sx) * dy - (ay - sy) * dx) / den
+        ok = (np.abs(den) > 1e-12) & (t > 0) & (u >= 0) & (u <= 1)
+        best = np.where(ok & (t < best), t, best)
+    depth = best * np.cos(ang)
+    r = np.where((depth < tb.SCAN_RANGE_MIN) | (depth > tb.SCAN_RANGE_MAX), np.nan, best)
+    return LaserScan(stamp, tb.SCAN_ANGLE_MIN, tb.SCAN_ANGLE_MAX, tb.SCAN_ANGLE_INCREMENT,
+                     tb.SCAN_RANGE_MIN, tb.SCAN_RANGE_MAX, r)
