@@ -111,7 +111,7 @@ def play(
     )
     mapper = make_mapper(config.mapper, seed=config.seed)
     controller = load_controller(config.controller)
-    info = ControllerInfo(config.seed, config.time_limit_s, CONTROL_PERIOD_S)
+    info = ControllerInfo(config.seed, config.time_limit_s, CONTROL_PERIOD_S, config.governor)
     governor = make_governor(config)
     recorder = ReplayRecorder()  # always on: report.html needs it
     watchers = ObserverGroup([recorder, *(observers or [])])

@@ -17,6 +17,9 @@ class ControllerInfo:
     seed: int
     time_limit_s: float
     control_period_s: float = 0.1
+    # The speed governor's mode ("strict", "scan" or "off"): what speeds the base will
+    # really get, so that a planner can estimate travel times with them.
+    governor: str = "strict"
 
 
 @runtime_checkable
