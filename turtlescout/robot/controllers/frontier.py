@@ -5,6 +5,8 @@ map, 360° scans only where they reveal something, and a stuck function.
 
 States::
 
+    [BLIND_BACKOFF] ──> SCOUT ──> PLAN         a run starts by looking around; backing
+                                               off first when the scan sees nothing
     PLAN ──> TRAVEL ──> LOOK ──> PLAN ...      FINISHED when no view is worth it
       └─────────────────> LOOK (view from here)
     any ──bump──> BACKOFF ──> PLAN             (the bump point joins the costmap)
@@ -15,6 +17,11 @@ inflated costmap; TRAVEL follows the Dijkstra path by pure pursuit and replans a
 once a second, switching goal only when another is clearly better (hysteresis); it
 turns in place rather than drive ahead while a mapped obstacle lies in the strip its
 body would sweep. Blacklisted places expire once the map around them changes.
+
+"Finished" needs proof: no view is worth a visit on the full-margin costmap, nor on
+one with only the bare robot radius as margin (a goal found there is then travelled
+to with those margins, slowly), and the robot has spun a full turn where it stands.
+Travel times use the speeds the governor will really allow (``ControllerInfo.governor``).
 """
 
 from __future__ import annotations
@@ -32,6 +39,7 @@ from turtlescout.robot.planning.costmap import CostmapParams, build_costmap
 from turtlescout.robot.planning.pure_pursuit import pursue, wrap
 from turtlescout.robot.planning.travel_time import TravelTimes
 from turtlescout.robot.planning.viewpoints import Viewpoint, ViewpointParams, rank_viewpoints
+from turtlescout.robot.safety.governor import scan_clearance
 
 
 @dataclass(frozen=True)
@@ -62,11 +70,31 @@ class FrontierParams:
     # Wall ends map short by a cell or two, so the strip is as wide as the inflation.
     swept_half_width: float = tb.BASE_RADIUS + 0.07
     swept_length: float = tb.BASE_RADIUS + 0.10
+    # Bare margins: the robot radius plus half a cell from obstacle cell centres, so
+    # at least the bare radius from the cell's edge; the swept strip shrinks to match.
+    bare_inflation: float = tb.BASE_RADIUS + 0.025
+    bare_unknown_clearance: float = tb.BASE_RADIUS
+    bare_swept_half_width: float = tb.BASE_RADIUS + 0.02
+    # Start: back off while the scan may face a blind-zone obstacle (see
+    # ``_too_near_to_look``), a short way at most, then spin.
+    blind_clearance: float = 0.1
+    blind_cone: float = math.radians(5.0)
+    blind_backoff_speed: float = 0.05
+    blind_backoff_max_m: float = 0.3
+    blind_backoff_s: float = 8.0
+    looked_radius: float = 0.3  # a full spin within this counts as looked "from here"
+    # Boxed in by the unknown (bare margins reach less than this): plan as if unknown
+    # cells were free, at most this many times in a row.
+    boxed_in_m2: float = 1.0
+    optimistic_tries: int = 4
+    optimistic_window: int = 30  # cells of unknown considered around the known area
     costmap: CostmapParams = field(default_factory=CostmapParams)
     viewpoints: ViewpointParams = field(default_factory=ViewpointParams)
 
 
 class State(enum.Enum):
+    BLIND_BACKOFF = "backoff: blind start"
+    SCOUT = "scouting: first look around"
     PLAN = "plan"
     TRAVEL = "travel"
     LOOK = "look"
@@ -99,8 +127,14 @@ class Frontier:
 
     def reset(self, info: ControllerInfo) -> None:
         self.info = info
-        self.state = State.PLAN
-        self.status = "plan"
+        self.state = State.SCOUT
+        self.status = State.SCOUT.value
+        self._started = False
+        self._tier = "full"  # the margins the current goal was found with
+        self._optimistic = 0  # optimistic plans in a row
+        self.spins: list[tuple[float, float]] = []  # where full spins were completed
+        self._start_xy: tuple[float, float] | None = None
+        self._speed, self._costmap_params = self._speeds(info.governor)
         self.explored_at_s: float | None = None
         self.goal: Viewpoint | None = None
         self.path: np.ndarray | None = None
@@ -110,8 +144,7 @@ class Frontier:
         self._next_replan = 0.0
         self._best_remaining = math.inf
         self._progress_at = 0.0
-        self._look_spun = 0.0
-        self._last_yaw: float | None = None
+        self._reset_spin()
         self._look_known = 0
         self._turn_sign = 1.0
         self._goal_since = 0.0
@@ -120,6 +153,20 @@ class Frontier:
         self._boxed_in = 0
 
     # -- helpers
+    def _speeds(self, governor: str) -> tuple[float, CostmapParams]:
+        """Cruise speed and costmap speeds under the governor mode of the run.
+
+        ``strict`` holds 0.1 m/s everywhere, ``scan`` 0.1 m/s near obstacles and
+        0.25 m/s elsewhere, ``off`` lets the command through.
+        """
+        p = self.params
+        if governor == "strict":
+            slow = min(p.speed, p.costmap.slow_speed)
+            return slow, replace(p.costmap, fast_speed=slow, slow_speed=slow)
+        if governor == "off":
+            return p.speed, replace(p.costmap, fast_speed=p.speed, slow_speed=p.speed)
+        return p.speed, p.costmap
+
     def _enter(self, state: State, now: float, status: str | None = None) -> None:
         self.state, self._since = state, now
         self.status = status or state.value
@@ -146,19 +193,25 @@ class Frontier:
                 for s in np.linspace(-half, half, 13):
                     self.bumps.append((px - s * math.sin(a), py + s * math.cos(a)))
 
-    def _plan(self, obs: Observation, relaxed: bool = False):
+    def _plan(self, obs: Observation, tier: str = "full"):
         """Costmap, travel times and ranked viewpoints (the current goal among them).
 
-        ``relaxed`` shrinks the safety margins to the bare robot radius plus 3 cm, to
-        find a way out of a pocket the full margins close off.
+        ``tier`` is ``"full"`` (the full margins), ``"bare"`` (only the bare robot
+        radius, ``bare_inflation``: a way out of a pocket, or a last view, that the full
+        margins close off) or ``"optimistic"`` (bare margins, unknown cells free).
         """
         x, y, yaw = self._pose(obs)
         bumps = np.asarray(self.bumps) if self.bumps else None
-        params, views = self.params.costmap, self.params.viewpoints
-        if relaxed:
-            params = replace(params, inflation=tb.BASE_RADIUS + 0.03,
-                             unknown_clearance=tb.BASE_RADIUS)
-            views = replace(views, unknown_clearance=tb.BASE_RADIUS + 0.03)
+        params, views = self._costmap_params, self.params.viewpoints
+        if tier != "full":
+            p = self.params
+            params = replace(params, inflation=p.bare_inflation,
+                             unknown_clearance=p.bare_unknown_clearance)
+            views = replace(views, unknown_clearance=p.bare_inflation)
+        if tier == "optimistic":
+            params = replace(params, unknown_is_free=True,
+                             window_margin=self.params.optimistic_window)
+            views = replace(views, unknown_clearance=-1.0)
         cm = build_costmap(obs.map, bumps, (x, y), params)
         self._costmap = cm
         times = TravelTimes(cm, cm.cell(x, y))
@@ -181,10 +234,20 @@ class Frontier:
         now = obs.time
         if now >= self.info.time_limit_s or obs.map is None:
             return Twist()
+        if not self._started:
+            self._started = True
+            self._start_xy = (obs.odom.x, obs.odom.y)
+            self._reset_spin()
+            if self._too_near_to_look(obs):
+                self._enter(State.BLIND_BACKOFF, now)
+            else:
+                self._enter(State.SCOUT, now)
         if obs.bumpers.any and self.state is not State.BACKOFF:
             self._remember_bump(obs)
             self._enter(State.BACKOFF, now, "backoff: bumper")
         handler = {
+            State.BLIND_BACKOFF: self._do_blind_backoff,
+            State.SCOUT: self._do_scout,
             State.PLAN: self._do_plan,
             State.TRAVEL: self._do_travel,
             State.LOOK: self._do_look,
@@ -194,8 +257,68 @@ class Frontier:
         }[self.state]
         return handler(obs)
 
+    def _do_blind_backoff(self, obs: Observation) -> Twist:
+        """Back off slowly until the scan sees something, a short way at most."""
+        p = self.params
+        backed = math.dist(self._start_xy, (obs.odom.x, obs.odom.y))
+        if (not self._too_near_to_look(obs) and backed > 0.05) or backed >= p.blind_backoff_max_m \
+                or obs.time - self._since > p.blind_backoff_s:
+            self._reset_spin()
+            self._enter(State.SCOUT, obs.time)
+            return self._do_scout(obs)
+        return Twist(-p.blind_backoff_speed, 0.0)
+
+    def _too_near_to_look(self, obs: Observation) -> bool:
+        """Whether the start may face an obstacle inside the scan's blind zone.
+
+        True when no beam returns, when a return (or a NaN run beside a near one) is
+        within ``blind_clearance`` of the body, or when every beam within
+        ``blind_cone`` of straight ahead is NaN: too near or too far, and only backing
+        off tells which.
+        """
+        if obs.scan is None:
+            return True
+        r = obs.scan.ranges
+        ok = np.isfinite(r)
+        if not ok.any() or scan_clearance(obs.scan) < self.params.blind_clearance:
+            return True
+        ahead = np.abs(obs.scan.angles) <= self.params.blind_cone
+        return not ok[ahead].any()
+
+    def _do_scout(self, obs: Observation) -> Twist:
+        """A full turn on the spot before the first plan."""
+        if self._spin_step(obs) and obs.time - self._since < self.params.look_timeout_s:
+            return Twist(0.0, self.params.viewpoints.spin_rate)
+        self._enter(State.PLAN, obs.time)
+        return self._do_plan(obs)
+
+    def _reset_spin(self) -> None:
+        self._look_spun, self._last_yaw, self._spin_done = 0.0, None, False
+
+    def _spin_step(self, obs: Observation) -> bool:
+        """Count the turn made since the last call; True while a full turn is not done.
+
+        A completed full turn is remembered in :attr:`spins`, once.
+        """
+        yaw = obs.odom.yaw
+        if self._last_yaw is not None:
+            self._look_spun += abs(wrap(yaw - self._last_yaw))
+        self._last_yaw = yaw
+        if self._look_spun < 2 * math.pi:
+            return True
+        if not self._spin_done:
+            self._spin_done = True
+            self.spins.append(self._pose(obs)[:2])
+        return False
+
+    def _looked_here(self, obs: Observation) -> bool:
+        x, y, _ = self._pose(obs)
+        return any(math.hypot(sx - x, sy - y) <= self.params.looked_radius
+                   for sx, sy in self.spins)
+
     def _do_plan(self, obs: Observation) -> Twist:
         now = obs.time
+        self._tier = "full"
         cm, times, ranked = self._plan(obs)
         if times.start == (-1, -1):  # boxed in by the inflation: get out first
             self._enter(State.RECOVER, now, "recover: inside the inflation")
@@ -208,10 +331,27 @@ class Frontier:
             self.bumps.append(contact)
             self._last_bump = None
             cm, times, ranked = self._plan(obs)
+        if not ranked and not self._looked_here(obs):
+            # Never done without a full look around from where the robot stands.
+            x, y, yaw = self._pose(obs)
+            self.goal = Viewpoint(x, y, times.start, yaw, True, 0.0, 0.0, 0.0)
+            self._start_look(now)
+            return self._do_look(obs)
+        if not ranked:  # the proof: not even with the bare robot radius as margin
+            cm, times, ranked = self._plan(obs, "bare")
+            self._tier = "bare"
         reachable = np.count_nonzero(np.isfinite(times.seconds))
-        if not ranked and reachable < 0.25 * np.count_nonzero(cm.traversable):
-            cm, times, ranked = self._plan(obs, relaxed=True)
-            reachable = np.count_nonzero(np.isfinite(times.seconds))
+        reach_m2 = reachable * obs.map.resolution ** 2
+        if (not ranked and reach_m2 < self.params.boxed_in_m2
+                and self._optimistic < self.params.optimistic_tries):
+            # Boxed in by the unknown: head into it, slowly, looking ahead.
+            cm, times, ranked = self._plan(obs, "optimistic")
+            self._tier = "optimistic"
+            if ranked:
+                self._optimistic += 1
+                reachable = np.count_nonzero(np.isfinite(times.seconds))
+        elif ranked or reach_m2 >= self.params.boxed_in_m2:
+            self._optimistic = 0
         if (not ranked and reachable < 0.25 * np.count_nonzero(cm.traversable)
                 and self._boxed_in < 3):
             # Boxed into a pocket of the costmap (after a bump, say): not done yet.
@@ -245,8 +385,7 @@ class Frontier:
                     f"travel: {mode} {goal.gain:.1f} m² in {goal.travel_s:.0f} s")
 
     def _start_look(self, now: float) -> None:
-        self._look_spun = 0.0
-        self._last_yaw = None
+        self._reset_spin()
         self._look_known = -1
         g = self.goal
         self._enter(State.LOOK, now, f"{'scouting' if g.spin else 'look'}: {g.gain:.1f} m²")
@@ -260,8 +399,10 @@ class Frontier:
             self._start_look(now)
             return self._do_look(obs)
         if now >= self._next_replan:
-            cm, times, ranked = self._plan(obs)
             self._next_replan = now + p.replan_period_s
+            if self._tier != "full" and self._plan(obs)[2]:
+                return self._do_plan(obs)  # the full margins suffice again
+            cm, times, ranked = self._plan(obs, self._tier)
             if not ranked:
                 return self._do_plan(obs)
             current = next((v for v in ranked if math.hypot(v.x - goal.x, v.y - goal.y) < 0.03),
@@ -286,7 +427,7 @@ class Frontier:
             self._turn_sign = -self._turn_sign
             self._enter(State.RECOVER, now, "recover: no progress")
             return self._do_recover(obs)
-        cmd, _ = pursue(self.path, x, y, yaw, p.lookahead, p.speed,
+        cmd, _ = pursue(self.path, x, y, yaw, p.lookahead, self._speed,
                         segment_clear=self._segment_clear)
         if cmd.linear_x > 0.0 and self._blocked_ahead(x, y, yaw):
             # A mapped obstacle in the strip ahead (a wall end mapped late, say): turn
@@ -314,8 +455,8 @@ class Frontier:
         ox, oy = cm.centre(rows + i0, cols + j0)
         ahead = (ox - x) * math.cos(yaw) + (oy - y) * math.sin(yaw)
         side = -(ox - x) * math.sin(yaw) + (oy - y) * math.cos(yaw)
-        return bool(np.any((ahead > 0) & (ahead < p.swept_length)
-                           & (np.abs(side) < p.swept_half_width)))
+        half = p.swept_half_width if self._tier == "full" else p.bare_swept_half_width
+        return bool(np.any((ahead > 0) & (ahead < p.swept_length) & (np.abs(side) < half)))
 
     def _segment_clear(self, x0: float, y0: float, x1: float, y1: float) -> bool:
         """Whether the straight line stays on traversable cells of the last costmap."""
@@ -335,13 +476,10 @@ class Frontier:
         goal = self.goal
         if self._look_known < 0:
             self._look_known = int(np.count_nonzero(obs.map.data != OccupancyGrid.UNKNOWN))
-        yaw = obs.odom.yaw
-        if self._last_yaw is not None:
-            self._look_spun += abs(wrap(yaw - self._last_yaw))
-        self._last_yaw = yaw
+        spinning = self._spin_step(obs)
         timed_out = now - self._since > p.look_timeout_s
         if goal.spin:
-            if self._look_spun < 2 * math.pi and not timed_out:
+            if spinning and not timed_out:
                 return Twist(0.0, p.viewpoints.spin_rate)
         else:
             error = wrap(goal.heading - self._pose(obs)[2])
@@ -350,7 +488,7 @@ class Frontier:
                                                 error))
         revealed = (np.count_nonzero(obs.map.data != OccupancyGrid.UNKNOWN) - self._look_known)
         revealed_m2 = revealed * obs.map.resolution ** 2
-        if revealed_m2 < p.poor_look_fraction * goal.gain:
+        if goal.gain > 0 and revealed_m2 < p.poor_look_fraction * goal.gain:
             self._blacklist(obs.map, goal.x, goal.y)
         self._enter(State.PLAN, now)
         return Twist()

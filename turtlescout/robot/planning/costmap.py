@@ -29,6 +29,9 @@ class CostmapParams:
     fast_speed: float = tb.MAX_SPEED
     slow_speed: float = tb.NEAR_SPEED
     window_margin: int = 6  # cells of margin around the known area
+    # Optimistic planning: unknown cells count as free (for a robot boxed in by what
+    # it has not seen yet, e.g. in a corner whose room lies beyond the scan's range).
+    unknown_is_free: bool = False
 
 
 @dataclass
@@ -99,6 +102,8 @@ def build_costmap(
     data = grid.data[i0:i1, j0:j1]
     occupied = data == OccupancyGrid.OCCUPIED
     free = data == OccupancyGrid.FREE
+    if p.unknown_is_free:
+        free = free | (data == OccupancyGrid.UNKNOWN)
     if extra_obstacles is not None and len(extra_obstacles):
         ei = np.floor((extra_obstacles[:, 1] - grid.origin_y) / res).astype(int) - i0
         ej = np.floor((extra_obstacles[:, 0] - grid.origin_x) / res).astype(int) - j0
