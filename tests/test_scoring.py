@@ -67,7 +67,10 @@ def test_frames_round_trip(scorer: Scorer) -> None:
 
 
 def test_perfect_map(scorer: Scorer) -> None:
-    assert 14.0 < scorer.explorable_m2 < 15.2
+    # The wall faces (+-1.95) and the brick's sides lie on cell edges, so the cells along
+    # them touch an obstacle: the free interior is 3.8 x 3.8 m less the brick's 0.5 x 0.5
+    # m of touched cells and the pillar with its ring of touched cells.
+    assert 13.8 < scorer.explorable_m2 < 3.8**2 - 0.5**2 - math.pi * 0.25**2
     grid = truth_map(scorer)
     assert scorer.coverage(grid) == pytest.approx(1.0)
     assert scorer.map_accuracy(grid) >= 0.97

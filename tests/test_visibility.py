@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from turtlescout.world.model import Obstacle, Pose2D, World
 from turtlescout.world.raster import TruthRaster
@@ -44,23 +45,26 @@ def test_empty_room_is_all_explorable() -> None:
     interior = r.interior_free()
     assert not (mask & ~interior).any()
     area = explorable_area_m2(mask, RES)
-    assert abs(area - 3.9 * 3.9) < 0.02 * 3.9 * 3.9
+    # The inner faces lie on cell edges: the cells along them touch the walls, which
+    # leaves 3.8 x 3.8 m of free cells (one cell ring less than the 3.9 m interior).
+    assert area == pytest.approx(3.8 * 3.8)
     assert area >= 0.99 * explorable_area_m2(interior, RES)
 
 
 def test_l_shaped_crevice_is_not_explorable() -> None:
-    # The right wall is thick (x 1.95..2.6) with a 0.1 m slot at y 0..0.1 running in
-    # to x = 2.4, which then turns north for 1 m (x 2.3..2.4): no straight line from the
-    # room gets round the bend.
+    # The right wall is thick (x 1.95..2.65) with a 0.2 m slot at y -0.05..0.15 running
+    # in to x = 2.45, which then turns north (x 2.25..2.45). The cells along the faces
+    # touch the walls, leaving free cells at y 0..0.1 and x 2.3..2.4 up to y = 1.1: no
+    # straight line from the room gets round the bend.
     w = World(
         (
-            box(-2.05, 1.95, 2.6, 2.05),
-            box(-2.05, -2.05, 2.6, -1.95),
+            box(-2.05, 1.95, 2.65, 2.05),
+            box(-2.05, -2.05, 2.65, -1.95),
             box(-2.05, -1.95, -1.95, 1.95),
-            box(1.95, -1.95, 2.6, 0.0),
-            box(1.95, 0.1, 2.3, 1.95),
-            box(2.4, 0.0, 2.6, 1.95),
-            box(2.3, 1.1, 2.4, 1.95),
+            box(1.95, -1.95, 2.65, -0.05),
+            box(1.95, 0.15, 2.25, 1.95),
+            box(2.45, -0.05, 2.65, 1.95),
+            box(2.25, 1.15, 2.45, 1.95),
         ),
         Pose2D(0.0, 0.0),
     )
@@ -75,15 +79,15 @@ def test_l_shaped_crevice_is_not_explorable() -> None:
 
 
 def test_low_brick_is_not_explorable_but_what_is_behind_it_is() -> None:
-    # A divider at x = 1.0 leaves a 0.1 m gap at the top: the robot cannot get past,
-    # but the strip behind it is connected to the start as points.
+    # A divider at x = 1.0 leaves a 0.2 m gap at the top (0.1 m of free cells): the robot
+    # cannot get past, but the strip behind it is connected to the start as points.
     def world(height: float) -> World:
-        return room(box(0.95, -1.95, 1.05, 1.85, height))
+        return room(box(0.95, -1.95, 1.05, 1.75, height))
 
     low = TruthRaster.from_world(world(LOW), RES)
     low_mask = explorable_mask(low)
-    inside = cells_in(low, 0.95, -1.95, 1.05, 1.85)
-    behind = cells_in(low, 1.05, -1.95, 1.95, 1.95)
+    inside = cells_in(low, 0.95, -1.95, 1.05, 1.75)
+    behind = cells_in(low, 1.1, -1.9, 1.9, 1.9)  # the free cells behind it
     assert inside.sum() > 0 and not (low_mask & inside).any()
     assert not low.reachable(0.178)[behind].any()
     assert (low_mask & behind).sum() >= 0.98 * behind.sum()
@@ -111,9 +115,9 @@ def test_sealed_region_is_not_explorable() -> None:
 
 
 def test_range_limit() -> None:
-    # A 0.1 m gap in a tall divider: the far strip is seen only through the gap,
+    # A 0.2 m gap in a tall divider: the far strip is seen only through the gap,
     # and only up to the scan range.
-    r = TruthRaster.from_world(room(box(0.95, -1.95, 1.05, 1.85)), RES)
+    r = TruthRaster.from_world(room(box(0.95, -1.95, 1.05, 1.75)), RES)
     far = explorable_mask(r, scan_range=0.5)
     near = explorable_mask(r, scan_range=5.0)
     assert far.sum() < near.sum()
@@ -137,7 +141,10 @@ def test_sensor_positions_cover_narrow_corridors() -> None:
     assert (r.reachable(0.178).sum(axis=0) <= 1).all()
     px, _ = sensor_positions(r, position_step=0.25)
     assert px.size >= 4.0 / 0.25 - 2 and px.max() > 1.5
-    assert explorable_mask(r)[cells_in(r, -1.95, -0.175, 1.95, 0.225)].all()
+    # Every free cell of the corridor is seen: those along the faces touch the walls.
+    free_cells = cells_in(r, -1.9, -0.15, 1.9, 0.2)
+    assert free_cells.sum() == 76 * 7 and r.free()[free_cells].all()
+    assert explorable_mask(r)[free_cells].all()
 
 
 def test_start_in_obstacle_gives_nothing() -> None:

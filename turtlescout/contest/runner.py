@@ -173,8 +173,11 @@ def trajectory_table(rec: RunRecord) -> tuple[np.ndarray, tuple[str, ...]]:
     best = rec.best_trajectory
     if best is None:
         return traj, TRAJECTORY_COLUMNS
-    k = np.searchsorted(best[:, 0], traj[:, 0], side="right") - 1
-    held = np.where((k >= 0)[:, None], best[np.maximum(k, 0), 1:4], np.nan)
+    if len(best) == 0:  # the mapper never took a scan (an open floor, say)
+        held = np.full((len(traj), 3), np.nan)
+    else:
+        k = np.searchsorted(best[:, 0], traj[:, 0], side="right") - 1
+        held = np.where((k >= 0)[:, None], best[np.maximum(k, 0), 1:4], np.nan)
     return np.hstack([traj, held]), (*TRAJECTORY_COLUMNS, "best_x", "best_y", "best_yaw")
 
 
@@ -272,6 +275,7 @@ def compute_metrics(rec: RunRecord) -> dict:
         "realtime_factor": round(rec.sim_time_s / rec.wall_time_s, 1) if rec.wall_time_s else 0.0,
         "coverage": round(final_cov, 4),
         "explorable_m2": round(scorer.explorable_m2, 3),
+        "enclosed": bool(scorer.enclosed),
         "coverage_curve": [[round(t, 2), round(c, 4)] for t, c in zip(cov_t, cov, strict=True)],
         "t90_s": first_time_reaching(cov_t, cov, 0.90),
         "t95_s": first_time_reaching(cov_t, cov, 0.95),

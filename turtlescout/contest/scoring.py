@@ -18,11 +18,12 @@ from turtlescout.msgs import OccupancyGrid
 from turtlescout.turtlebot2 import BASE_RADIUS, SCAN_RANGE_MAX
 from turtlescout.world.model import World
 from turtlescout.world.raster import TruthRaster
-from turtlescout.world.visibility import explorable_area_m2, explorable_mask
+from turtlescout.world.visibility import UNENCLOSED_MARGIN, explorable_area_m2, explorable_mask
 
 ACCURACY_BAND = 0.1  # m, band around the explorable area where map accuracy is judged
 OCCUPIED_TOLERANCE = 0.1  # m, an occupied cell agrees if a true obstacle is this near
 OCCUPIED_MIN = 50  # grid values at or above this are occupied; 0..49 free, < 0 unknown
+RASTER_MARGIN = UNENCLOSED_MARGIN + 0.1  # m, truth raster beyond the world's bounds
 
 _CACHE_SIZE = 8
 
@@ -55,14 +56,21 @@ class Scorer:
     Attributes
     ----------
     raster : TruthRaster
-        The world's truth raster.
+        The world's truth raster. It reaches :data:`RASTER_MARGIN` beyond the bounds of
+        the obstacles and the start, so that it holds the whole clipped explorable area
+        of an unenclosed world.
     explorable : numpy.ndarray
         Boolean mask of the explorable cells of :attr:`raster`.
     explorable_m2 : float
         Explorable area in square metres.
     region : numpy.ndarray
         Boolean mask of the cells where map accuracy is judged: the explorable area
-        plus a band of :data:`ACCURACY_BAND` around it.
+        plus the cells that a band of :data:`ACCURACY_BAND` around it reaches into.
+    enclosed : bool
+        Whether obstacles close off the free space around the start. If not (an open
+        floor, or a start outside the walls), the explorable area is clipped to the
+        bounds of the obstacles and the start plus
+        :data:`~turtlescout.world.visibility.UNENCLOSED_MARGIN`.
     """
 
     def __init__(
@@ -75,17 +83,20 @@ class Scorer:
     ) -> None:
         self.world = world
         self.resolution = resolution
-        self.raster = TruthRaster.from_world(world, resolution)
+        self.raster = TruthRaster.from_world(world, resolution, margin=RASTER_MARGIN)
+        self.enclosed = self.raster.enclosed()
         self.explorable = explorable_mask(
             self.raster, robot_radius=robot_radius, scan_range=scan_range
         )
         self.explorable_m2 = explorable_area_m2(self.explorable, resolution)
         self.n_explorable = int(np.count_nonzero(self.explorable))
 
-        # Cells whose centre lies within the band of the explorable cells' squares
-        # (centre-to-centre distance <= band + half a cell).
+        # Cells that the band around the explorable cells' squares reaches into
+        # (centre-to-centre distance <= band + one cell). The explorable area stops a
+        # cell short of the obstacle faces (conservative raster); counting every cell
+        # the band reaches keeps it judging about ACCURACY_BAND deep into obstacles.
         dist = ndimage.distance_transform_edt(~self.explorable) * resolution
-        self.region = dist <= ACCURACY_BAND + 0.5 * resolution + 1e-9
+        self.region = dist <= ACCURACY_BAND + resolution + 1e-9
 
         # Scored cells, explorable ones first, with their centres in the robot's frame.
         expl = np.flatnonzero(self.explorable)

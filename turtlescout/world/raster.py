@@ -1,4 +1,4 @@
-"""Ground-truth rasters of an arena: obstacle distance field and reachable space."""
+"""Ground-truth rasters of an arena: obstacle cells, distance field and reachable space."""
 
 from __future__ import annotations
 
@@ -7,8 +7,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import ndimage
 
-from turtlescout.world.geometry import min_signed_distance
-from turtlescout.world.model import World
+from turtlescout.world.geometry import min_signed_distance, touched_cells
+from turtlescout.world.model import Obstacle, World
 
 EIGHT_CONNECTED = np.ones((3, 3), dtype=bool)
 
@@ -17,13 +17,23 @@ EIGHT_CONNECTED = np.ones((3, 3), dtype=bool)
 class TruthRaster:
     """A world-aligned grid over the arena.
 
-    Cell ``[i, j]`` has its centre at ``(x0 + (j + 0.5) * res, y0 + (i + 0.5) * res)``:
-    rows go along y, columns along x.
+    Cell ``[i, j]`` is the square of side ``resolution`` with its centre at
+    ``(x0 + (j + 0.5) * res, y0 + (i + 0.5) * res)``: rows go along y, columns along x.
+
+    Free space, connectivity and beam blocking use the *conservative* obstacle masks:
+    a cell is an obstacle cell when any obstacle's footprint touches its square,
+    boundary included, however thin or rotated the obstacle. Walls thinner than a
+    cell therefore never vanish, and a wall face lying on a cell edge claims the cell
+    on either side.
 
     Attributes
     ----------
-    sdf_all, sdf_visible : signed distance (m) from each cell centre to the
-        nearest obstacle of any height / taller than the scan plane.
+    sdf_all, sdf_visible : numpy.ndarray
+        Signed distance (m) from each cell centre to the nearest obstacle of any
+        height / taller than the scan plane (``inf`` if there is none).
+    blocked_all, blocked_visible : numpy.ndarray
+        Boolean masks of the cells touched by any obstacle / by an obstacle taller
+        than the scan plane.
     """
 
     world: World
@@ -32,9 +42,12 @@ class TruthRaster:
     y0: float
     sdf_all: np.ndarray
     sdf_visible: np.ndarray
+    blocked_all: np.ndarray
+    blocked_visible: np.ndarray
 
     @classmethod
     def from_world(cls, world: World, resolution: float = 0.05, margin: float = 0.3):
+        """Rasterise ``world`` over its bounds (obstacles and start) plus ``margin``."""
         xmin, ymin, xmax, ymax = world.bounds(margin)
         x0 = np.floor(xmin / resolution) * resolution
         y0 = np.floor(ymin / resolution) * resolution
@@ -46,7 +59,18 @@ class TruthRaster:
         visible = [ob for ob in world.obstacles if ob.visible]
         sdf_all = min_signed_distance(world.obstacles, gx, gy)
         sdf_visible = min_signed_distance(visible, gx, gy)
-        return cls(world, resolution, float(x0), float(y0), sdf_all, sdf_visible)
+        blocked_all = obstacle_cells(world.obstacles, x0, y0, resolution, (ny, nx))
+        blocked_visible = obstacle_cells(visible, x0, y0, resolution, (ny, nx))
+        return cls(
+            world,
+            resolution,
+            float(x0),
+            float(y0),
+            sdf_all,
+            sdf_visible,
+            blocked_all,
+            blocked_visible,
+        )
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -64,21 +88,75 @@ class TruthRaster:
         return np.meshgrid(xs, ys)
 
     def free(self) -> np.ndarray:
-        """Cells whose centre lies outside every obstacle."""
-        return self.sdf_all > 0.0
+        """Cells that no obstacle (of any height) touches."""
+        return ~self.blocked_all
 
     def connected_to_start(self, mask: np.ndarray) -> np.ndarray:
-        """The 8-connected component of ``mask`` containing the start cell."""
-        i, j = self.cell_of(self.world.start.x, self.world.start.y)
-        if not (0 <= i < mask.shape[0] and 0 <= j < mask.shape[1]) or not mask[i, j]:
+        """The 8-connected component of ``mask`` containing the start cell.
+
+        For conservative masks, 8-connectivity cannot leak through a wall: two free
+        cells touching only at a corner share that corner point, which no obstacle
+        touches.
+        """
+        seed = self._seed_cell(mask)
+        if seed is None:
             return np.zeros_like(mask, dtype=bool)
         labels, _ = ndimage.label(mask, structure=EIGHT_CONNECTED)
-        return labels == labels[i, j]
+        return labels == labels[seed]
+
+    def _seed_cell(self, mask: np.ndarray, reach: int = 2) -> tuple[int, int] | None:
+        """The start cell if in ``mask``, else the ``mask`` cell nearest the start point
+        within ``reach`` cells: a start a few mm from an obstacle is legal, while its
+        cell's centre may be a little nearer to it."""
+        s = self.world.start
+        i, j = self.cell_of(s.x, s.y)
+        h, w = mask.shape
+        if 0 <= i < h and 0 <= j < w and mask[i, j]:
+            return i, j
+        i0, j0 = max(i - reach, 0), max(j - reach, 0)
+        rows, cols = np.nonzero(mask[i0: max(i + reach + 1, 0), j0: max(j + reach + 1, 0)])
+        if len(rows) == 0:
+            return None
+        rows, cols = rows + i0, cols + j0
+        cx = self.x0 + (cols + 0.5) * self.resolution
+        cy = self.y0 + (rows + 0.5) * self.resolution
+        k = int(np.argmin(np.hypot(cx - s.x, cy - s.y)))
+        return int(rows[k]), int(cols[k])
 
     def reachable(self, radius: float) -> np.ndarray:
-        """Cells where the centre of a disk of ``radius`` can be, connected to the start."""
-        return self.connected_to_start(self.sdf_all > radius)
+        """Cells where the centre of a disk of ``radius`` can be, connected to the start.
+
+        A cell qualifies when the disk centred on its centre is clear of every
+        obstacle and the cell itself is free.
+        """
+        return self.connected_to_start((self.sdf_all > radius) & self.free())
 
     def interior_free(self) -> np.ndarray:
         """Free cells connected (as a point) to the start: the arena's free interior."""
         return self.connected_to_start(self.free())
+
+    def enclosed(self) -> bool:
+        """Whether the obstacles close off the start: its free interior stays off the edge.
+
+        True also when the start cell is not free (there is no interior to leak).
+        """
+        inner = self.interior_free()
+        return not (inner[0].any() or inner[-1].any() or inner[:, 0].any() or inner[:, -1].any())
+
+
+def obstacle_cells(
+    obstacles: tuple[Obstacle, ...] | list[Obstacle],
+    x0: float,
+    y0: float,
+    resolution: float,
+    shape: tuple[int, int],
+) -> np.ndarray:
+    """Boolean mask of the grid cells touched by any of ``obstacles``.
+
+    See :func:`~turtlescout.world.geometry.touched_cells` for the grid convention.
+    """
+    mask = np.zeros(shape, dtype=bool)
+    for ob in obstacles:
+        rows, cols, touched = touched_cells(ob, x0, y0, resolution, shape)
+        mask[rows, cols] |= touched
+    return mask

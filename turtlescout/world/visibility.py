@@ -1,10 +1,13 @@
 """Which free cells the depth scan could ever see: the arena's *explorable* area.
 
-*Explorable* means the free cells connected (8-connected, as a point) to the start
-cell that the scan could see from some pose the robot disk can reach. It is computed
-once per arena by casting rays at scan height (only obstacles taller than the scan
-plane block them) from a set of reachable positions, up to the scan's range. A
-crevice that no sensor can look into then does not count against a run.
+*Explorable* means the free cells (cells that no obstacle touches, see
+:class:`~turtlescout.world.raster.TruthRaster`) connected (8-connected, as a point) to
+the start cell that the scan could see from some pose the robot disk can reach. It is
+computed once per arena by casting rays at scan height (only obstacles taller than the
+scan plane block them) from a set of reachable positions, up to the scan's range. A
+crevice that no sensor can look into then does not count against a run. Where the
+obstacles do not close off the start, the area is clipped to their bounds (and the
+start's) plus :data:`UNENCLOSED_MARGIN`.
 """
 
 from __future__ import annotations
@@ -21,6 +24,13 @@ from turtlescout.world.raster import TruthRaster
 # in blocks of at most this many (position, cell) pairs: both bound the memory used.
 _CAST_CHUNK = 256
 _TEST_BUDGET = 1 << 20
+# Two edge crossings of a ray closer than this (m) are one crossing through a corner.
+_CORNER_TOLERANCE = 1e-9
+# Kept (m) between a long step's end and any blocking cell, against rounding.
+_JUMP_SLACK = 1e-6
+# When the free space around the start reaches the raster's edge, the explorable area
+# is clipped to the bounds of the obstacles and the start plus this margin (m).
+UNENCLOSED_MARGIN = 0.5
 
 
 def explorable_mask(
@@ -51,24 +61,28 @@ def explorable_mask(
     Returns
     -------
     numpy.ndarray
-        Boolean array of ``raster.shape``: free cells, 8-connected to the start cell,
-        seen by at least one beam.
+        Boolean array of ``raster.shape``: free cells (no obstacle touches them),
+        8-connected to the start cell, seen by at least one beam. When that free
+        component reaches the raster's edge (:meth:`TruthRaster.enclosed` is False),
+        only cells whose centre lies within ``raster.world.bounds(UNENCLOSED_MARGIN)``
+        count.
 
     Notes
     -----
     A beam starts at the position (the sensor's 0.087 m offset from the base centre is
-    ignored) and stops at the first cell whose centre lies inside an obstacle taller
-    than the scan plane, or at ``scan_range``, or at the raster's edge. Hit distances
-    are found by sphere tracing on ``raster.sdf_visible``: far from obstacles the march
-    takes long steps that provably cannot enter a blocking cell, near them it takes
-    half-cell steps. A cell is then seen from a position when its centre is closer than
-    the hit distances of *both* beams that bracket its bearing; this fills the gaps
-    between beams far from the sensor and errs on the side of "not seen" at shadow
-    edges. Cells inside low obstacles are passed over by beams but are not free, so
-    they never count. Obstacles thinner than a cell may not block beams, just as
-    :meth:`TruthRaster.free` may not see them.
+    ignored) and stops at the first cell that a visible obstacle touches, or at
+    ``scan_range``, or at the raster's edge (see :func:`cast_rays`: the traversal is
+    exact, so no wall is too thin to stop a beam). A cell is then seen from a position
+    when its centre is closer than the hit distances of *both* beams that bracket its
+    bearing; this fills the gaps between beams far from the sensor and errs on the
+    side of "not seen" at shadow edges. Cells touched by low obstacles are passed over
+    by beams but are not free, so they never count.
     """
     target = raster.interior_free()
+    if target.any() and not raster.enclosed():
+        xmin, ymin, xmax, ymax = raster.world.bounds(UNENCLOSED_MARGIN)
+        gx, gy = raster.centres()
+        target &= (gx >= xmin) & (gx <= xmax) & (gy >= ymin) & (gy <= ymax)
     px, py = sensor_positions(raster, robot_radius=robot_radius, position_step=position_step)
     if px.size == 0 or not target.any():
         return np.zeros(raster.shape, dtype=bool)
@@ -87,7 +101,7 @@ def explorable_mask(
         if seen.all():
             break
         pos = order[c0 : c0 + _CAST_CHUNK]
-        hits = _cast_rays(raster, px[pos], py[pos], angles, scan_range)  # (positions, rays)
+        hits = cast_rays(raster, px[pos], py[pos], angles, scan_range)  # (positions, rays)
         s0 = 0
         while s0 < pos.size:
             todo = np.flatnonzero(~seen)
@@ -154,7 +168,7 @@ def sensor_positions(
     return cx.ravel()[cells], cy.ravel()[cells]
 
 
-def _cast_rays(
+def cast_rays(
     raster: TruthRaster,
     px: np.ndarray,
     py: np.ndarray,
@@ -163,38 +177,96 @@ def _cast_rays(
 ) -> np.ndarray:
     """Distance along every ray to its first blocking cell, capped at ``max_range``.
 
-    A cell blocks when its centre lies inside a visible obstacle or it is off the
-    raster. Returns an array of shape ``(len(px), len(angles))``.
+    A cell blocks when a visible obstacle touches it (``raster.blocked_visible``) or it
+    is off the raster. The traversal is exact: a ray is stopped by every blocking cell
+    whose square it meets, however thin, and a ray passing exactly through a cell
+    corner is stopped when either cell beside that corner blocks, so it cannot slip
+    diagonally between two blocking cells that touch there.
+
+    Parameters
+    ----------
+    raster : TruthRaster
+        Ground truth; the ray origins must lie in free cells of it.
+    px, py : numpy.ndarray
+        World coordinates of the ray origins.
+    angles : numpy.ndarray
+        World bearings (rad) cast from every origin.
+    max_range : float
+        Maximum ray length (m).
+
+    Returns
+    -------
+    numpy.ndarray
+        Array of shape ``(len(px), len(angles))``.
+
+    Notes
+    -----
+    Far from blocking cells a ray jumps ahead by a step that provably cannot reach one:
+    from a point in cell ``c``, every blocking square is at least
+    ``d(c) - sqrt(2) res`` away, where ``d(c)`` is the distance from the centre of
+    ``c`` to the nearest blocking cell centre (a Euclidean distance transform). Near
+    blocking cells it steps exactly from cell to cell (Amanatides-Woo).
     """
     res = raster.resolution
-    sdf = raster.sdf_visible
-    ny, nx = sdf.shape
-    flat_sdf = sdf.ravel()
-    n_pos, n_ang = px.size, angles.size
+    nx = raster.shape[1]
+    # Pad with one ring of blocking cells: the raster's edge stops every ray.
+    blocked = np.pad(raster.blocked_visible, 1, constant_values=True)
+    wp = nx + 2
+    flat_blocked = blocked.ravel()
+    dist = ndimage.distance_transform_edt(~blocked) * res
+    flat_jump = (dist - math.sqrt(2.0) * res - _JUMP_SLACK).ravel()
 
-    hit = np.full(n_pos * n_ang, max_range)
-    # Active rays, compacted as they finish.
+    n_pos, n_ang = np.size(px), np.size(angles)
+    hit = np.full(n_pos * n_ang, float(max_range))
+    # State of the active rays, compacted as they finish: id, origin, direction, the
+    # distance travelled and the (padded) cell the current point lies in.
     ids = np.arange(n_pos * n_ang)
-    ox = np.repeat(px, n_ang)
-    oy = np.repeat(py, n_ang)
+    ox = np.repeat(np.asarray(px, dtype=float), n_ang)
+    oy = np.repeat(np.asarray(py, dtype=float), n_ang)
     ux = np.tile(np.cos(angles), n_pos)
     uy = np.tile(np.sin(angles), n_pos)
     t = np.zeros(ids.size)
-    # Every point within res/sqrt(2) of a cell centre may lie in that cell, so a step of
-    # (sdf at the cell centre - sqrt(2) res) keeps the whole segment out of blocking cells.
-    margin = math.sqrt(2.0) * res
-    min_step = 0.5 * res
+    j = np.floor((ox - raster.x0) / res).astype(np.intp) + 1
+    i = np.floor((oy - raster.y0) / res).astype(np.intp) + 1
+
     while ids.size:
-        x = ox + t * ux
-        y = oy + t * uy
-        j = np.floor((x - raster.x0) / res).astype(np.intp)
-        i = np.floor((y - raster.y0) / res).astype(np.intp)
-        inside = (i >= 0) & (i < ny) & (j >= 0) & (j < nx)
-        s = np.full(ids.size, -np.inf)
-        s[inside] = flat_sdf[i[inside] * nx + j[inside]]
-        blocked = s <= 0.0
-        hit[ids[blocked]] = t[blocked]
-        keep = ~blocked & (t < max_range)
-        t = np.minimum(t + np.maximum(s - margin, min_step), max_range)
-        ids, ox, oy, ux, uy, t = (a[keep] for a in (ids, ox, oy, ux, uy, t))
+        cell = i * wp + j
+        stop = flat_blocked[cell]
+        hit[ids[stop]] = t[stop]
+        step = flat_jump[cell]  # negative in blocking cells
+        done = stop.copy()
+
+        # Long, safe steps: the landing point is in a free cell, found by rounding.
+        jump = np.flatnonzero(step > res)
+        if jump.size:
+            tj = np.minimum(t[jump] + step[jump], max_range)
+            t[jump] = tj
+            j[jump] = np.floor((ox[jump] + tj * ux[jump] - raster.x0) / res).astype(np.intp) + 1
+            i[jump] = np.floor((oy[jump] + tj * uy[jump] - raster.y0) / res).astype(np.intp) + 1
+            done[jump] = tj >= max_range
+
+        # Exact steps to the next cell, through the nearer of its x and y edges.
+        w = np.flatnonzero((step <= res) & ~stop)
+        if w.size:
+            wi, wj, wux, wuy = i[w], j[w], ux[w], uy[w]
+            sx = np.where(wux >= 0.0, 1, -1)
+            sy = np.where(wuy >= 0.0, 1, -1)
+            edge_x = raster.x0 + (wj - 1 + (sx > 0)) * res
+            edge_y = raster.y0 + (wi - 1 + (sy > 0)) * res
+            with np.errstate(divide="ignore", invalid="ignore"):
+                tx = np.where(wux != 0.0, (edge_x - ox[w]) / wux, np.inf)
+                ty = np.where(wuy != 0.0, (edge_y - oy[w]) / wuy, np.inf)
+            corner = np.abs(tx - ty) <= _CORNER_TOLERANCE
+            tn = np.maximum(np.minimum(tx, ty), t[w])
+            # Through a corner: blocked if either cell beside it blocks.
+            side = corner & (flat_blocked[wi * wp + wj + sx] | flat_blocked[(wi + sy) * wp + wj])
+            hit[ids[w[side]]] = np.minimum(tn[side], max_range)
+            i[w] = wi + np.where((ty < tx) | corner, sy, 0)
+            j[w] = wj + np.where((tx < ty) | corner, sx, 0)
+            t[w] = np.minimum(tn, max_range)
+            # A ray whose next cell lies beyond the range keeps max_range as its hit.
+            done[w] = side | (tn >= max_range)
+
+        live = ~done
+        ids, ox, oy, ux, uy, t, i, j = (a[live] for a in (ids, ox, oy, ux, uy, t, i, j))
     return hit.reshape(n_pos, n_ang)
