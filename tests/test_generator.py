@@ -145,9 +145,11 @@ def test_reachable_fraction(arenas, seed):
 
 
 def test_closed_off_arenas_are_redrawn(monkeypatch):
-    monkeypatch.setattr(generator, "MIN_REACHABLE_FRACTION", 0.95)
+    # About a fifth of first draws sweep >= 99 % of the free interior (the free cells
+    # exclude every cell an obstacle touches, which the disk rarely reaches).
+    monkeypatch.setattr(generator, "MIN_REACHABLE_FRACTION", 0.99)
     worlds = [generate_arena(seed) for seed in range(5)]
-    assert all(swept_fraction(w) >= 0.95 for w in worlds)
+    assert all(swept_fraction(w) >= 0.99 for w in worlds)
     assert any(w.meta["attempts"] > 1 for w in worlds)
 
 

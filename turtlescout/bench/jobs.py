@@ -19,6 +19,7 @@ import numpy as np
 
 from turtlescout.errors import InputError
 from turtlescout.robot.mapping.base import DEFAULT_MAPPER
+from turtlescout.world.families import DEFAULT_FAMILY
 
 COMPLETED = "completed"
 TIMEOUT = "timeout"
@@ -34,27 +35,32 @@ class Arena:
     Attributes
     ----------
     label : str
-        For people: ``arena-seed 3`` or the world file's path as given.
+        For people: ``arena-seed 3``, ``arena-seed 3 (corridors)`` or the world file's
+        path as given.
     key : str
-        For resuming: ``arena-seed=3`` or ``world=NAME@SHA`` (file name and the first
-        12 hex digits of the SHA-1 of its contents, so an edited file is played anew).
+        For resuming: ``arena-seed=3`` (a classic arena), ``family=corridors
+        arena-seed=3`` or ``world=NAME@SHA`` (file name and the first 12 hex digits of
+        the SHA-1 of its contents, so an edited file is played anew).
     seed : int or None
         The generator seed of a generated arena.
     world_text : str or None
         A world file's YAML, parsed again by the worker (no shared file system needed).
+    family : str or None
+        The generator family of a generated arena; None for a world file.
     """
 
     label: str
     key: str
     seed: int | None = None
     world_text: str | None = None
+    family: str | None = None
 
     def build(self):
         """The :class:`~turtlescout.world.model.World` (done by the worker)."""
         if self.seed is not None:
             from turtlescout.world.generator import generate_arena
 
-            return generate_arena(self.seed)
+            return generate_arena(self.seed, self.family or DEFAULT_FAMILY)
         import yaml
 
         from turtlescout.world.files import parse_world
@@ -87,6 +93,7 @@ class Job:
         return {
             "key": self.key,
             "arena": self.arena.label,
+            "family": self.arena.family,
             "controller": self.controller,
             "mapper": self.mapper,
             "odometry_noise": self.odometry_noise,
@@ -95,9 +102,17 @@ class Job:
         }
 
 
-def generated_arena(seed: int) -> Arena:
-    """The generated arena of ``seed``."""
-    return Arena(label=f"arena-seed {seed}", key=f"arena-seed={seed}", seed=seed)
+def generated_arena(seed: int, family: str = DEFAULT_FAMILY) -> Arena:
+    """The generated arena of ``seed`` in ``family``.
+
+    A classic arena keeps the key and label it had before families existed
+    (``arena-seed=3``, ``arena-seed 3``), so older ``results.jsonl`` files resume.
+    """
+    if family == DEFAULT_FAMILY:
+        return Arena(label=f"arena-seed {seed}", key=f"arena-seed={seed}", seed=seed,
+                     family=family)
+    return Arena(label=f"arena-seed {seed} ({family})", key=f"family={family} arena-seed={seed}",
+                 seed=seed, family=family)
 
 
 def world_file_arenas(paths: list[str]) -> list[Arena]:

@@ -1,12 +1,12 @@
 """The sweep's summary, from ``results.jsonl`` rows alone.
 
-One line per controller (and per mapper, odometry noise and time limit, each when
-the sweep has more than one). ``n`` counts the jobs and ``failed`` those that did not
-complete. The statistics are over the scored runs: those with metrics, i.e. the
-completed ones and those whose controller failed, scored up to the fault (the robot
-stops there, as in the contest); a timeout or a dead worker leaves no metrics. A run
-that never reached 90 % coverage has ``t90`` = infinity, so a median of "—" means
-that at least half of the runs never reached it.
+One line per controller (and per arena family, mapper, odometry noise and time
+limit, each when the sweep has more than one). ``n`` counts the jobs and ``failed``
+those that did not complete. The statistics are over the scored runs: those with
+metrics, i.e. the completed ones and those whose controller failed, scored up to the
+fault (the robot stops there, as in the contest); a timeout or a dead worker leaves
+no metrics. A run that never reached 90 % coverage has ``t90`` = infinity, so a
+median of "—" means that at least half of the runs never reached it.
 """
 
 from __future__ import annotations
@@ -22,15 +22,17 @@ from typing import Any
 import numpy as np
 
 from turtlescout.bench.jobs import COMPLETED
+from turtlescout.world.families import DEFAULT_FAMILY
 
 # Columns that split the table when they take more than one value.
-SWEPT = ("controller", "mapper", "odometry_noise", "time_limit_s")
+SWEPT = ("controller", "family", "mapper", "odometry_noise", "time_limit_s")
 STAT_COLUMNS = (
     "n", "failed", "coverage_median", "coverage_min", "map_accuracy_median", "t90_median_s",
     "t95_median_s", "t99_median_s", "speed_violation_mean_s", "collisions_mean", "bumps_mean",
     "wall_time_median_s",
 )
 MAX_FAILURES_LISTED = 50
+WORLD_FILE = "world file"  # the family column of an arena from a world file
 
 
 @dataclass
@@ -54,6 +56,11 @@ def group_columns(rows: list[dict[str, Any]]) -> tuple[str, ...]:
 
 
 def _group_value(row: dict[str, Any], column: str) -> Any:
+    if column == "family":
+        if "family" not in row:  # a row from before arena families: classic or a file
+            generated = str(row.get("arena", "")).startswith("arena-seed ")
+            return DEFAULT_FAMILY if generated else WORLD_FILE
+        return row["family"] or WORLD_FILE
     return row.get(column) if row.get(column) is not None else ""
 
 
@@ -106,7 +113,8 @@ def _mean(rows: list[dict[str, Any]], key: str) -> float | None:
 # -- text ----------------------------------------------------------------------------------
 
 HEADERS = {
-    "controller": "controller", "mapper": "mapper", "odometry_noise": "odometry noise",
+    "controller": "controller", "family": "family", "mapper": "mapper",
+    "odometry_noise": "odometry noise",
     "time_limit_s": "time limit", "n": "n", "failed": "failed",
     "coverage_median": "coverage median", "coverage_min": "coverage min",
     "map_accuracy_median": "map accuracy median",

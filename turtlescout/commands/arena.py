@@ -8,9 +8,13 @@ from turtlescout.commands.common import non_negative_int
 
 
 def register(sub) -> None:
+    from turtlescout.world.families import DEFAULT_FAMILY, FAMILIES
+
     arena = sub.add_parser("arena", help="generate or draw arenas")
     arena_sub = arena.add_subparsers(dest="arena_command", required=True)
     gen = arena_sub.add_parser("generate", help="write a random contest arena")
+    gen.add_argument("--family", default=DEFAULT_FAMILY, metavar="NAME",
+                     help=f"arena family: {', '.join(FAMILIES)} (default {DEFAULT_FAMILY})")
     gen.add_argument("--seed", type=non_negative_int, required=True)
     gen.add_argument("--out", type=Path, required=True, help="world file to write (.yaml)")
     gen.set_defaults(func=cmd_arena_generate)
@@ -24,10 +28,10 @@ def cmd_arena_generate(args) -> int:
     from turtlescout.world.files import save_world
     from turtlescout.world.generator import generate_arena
 
-    world = generate_arena(args.seed)
+    world = generate_arena(args.seed, args.family)
     save_world(world, args.out)
     n_low = sum(not ob.visible for ob in world.obstacles)
-    print(f"wrote {args.out}: {len(world.obstacles)} obstacles ({n_low} low), "
+    print(f"wrote {args.out}: {world.name}, {len(world.obstacles)} obstacles ({n_low} low), "
           f"start ({world.start.x:.2f}, {world.start.y:.2f})")
     return 0
 

@@ -19,6 +19,7 @@ from turtlescout.commands.common import (
 )
 from turtlescout.errors import InputError
 from turtlescout.robot.mapping.base import DEFAULT_MAPPER
+from turtlescout.world.families import DEFAULT_FAMILY, get_family
 
 EXIT_TERMINATED = 128 + signal.SIGTERM  # 143
 MIN_DEFAULT_TIMEOUT_S = 60.0
@@ -34,6 +35,10 @@ def register(sub) -> None:
     )
     bench.add_argument("--arena-seeds", metavar="N-M",
                        help="generated arenas: N, N-M or a comma-separated list of those")
+    bench.add_argument("--family", "--families", dest="families", default=None,
+                       metavar="LIST",
+                       help="comma-separated arena families of the generated arenas, each "
+                            f"crossed with --arena-seeds (default {DEFAULT_FAMILY})")
     bench.add_argument("--worlds", nargs="+", metavar="DIR_OR_FILE",
                        help="world files, or folders of them (*.yaml)")
     bench.add_argument("--controllers", default=DEFAULT_CONTROLLER, metavar="LIST",
@@ -95,10 +100,15 @@ def _jobs(args):
 
     if args.arena_seeds is None and not args.worlds:
         raise InputError("--arena-seeds or --worlds: give at least one arena")
+    if args.families is not None and args.arena_seeds is None:
+        raise InputError("--family: only for generated arenas (--arena-seeds)")
+    families = parse_names(args.families or DEFAULT_FAMILY, "--family")
+    for name in families:
+        get_family(name)
     arenas = []
     if args.arena_seeds is not None:
-        arenas += [generated_arena(s) for s in parse_seed_range(args.arena_seeds,
-                                                                "--arena-seeds")]
+        seeds = parse_seed_range(args.arena_seeds, "--arena-seeds")
+        arenas += [generated_arena(s, family) for family in families for s in seeds]
     if args.worlds:
         arenas += world_file_arenas(args.worlds)
     controllers = parse_names(args.controllers, "--controllers")

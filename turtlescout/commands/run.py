@@ -23,12 +23,16 @@ def register(sub) -> None:
     from turtlescout.robot.controllers.base import DEFAULT_CONTROLLER
     from turtlescout.robot.mapping.base import DEFAULT_MAPPER
     from turtlescout.sim.odometry import NOISE_PROFILES
+    from turtlescout.world.families import DEFAULT_FAMILY, FAMILIES
 
     run = sub.add_parser("run", help="play one contest and write its report")
     where = run.add_mutually_exclusive_group()
     where.add_argument("--world", type=Path, help="a turtlescout-world/1 YAML file")
     where.add_argument("--arena-seed", type=non_negative_int, default=None,
                        help="a generated arena (default 0)")
+    run.add_argument("--family", default=None, metavar="NAME",
+                     help=f"family of the generated arena: {', '.join(FAMILIES)} "
+                          f"(default {DEFAULT_FAMILY})")
     run.add_argument("--controller", default=DEFAULT_CONTROLLER,
                      help=f"built-in name or module:Class (default {DEFAULT_CONTROLLER})")
     run.add_argument("--mapper", default=DEFAULT_MAPPER, help=f"mapper (default {DEFAULT_MAPPER})")
@@ -91,12 +95,16 @@ def _observers(args) -> list:
 
 def _load_run_world(args):
     if args.world is not None:
+        if args.family is not None:
+            raise InputError("--family: only for a generated arena (--arena-seed), not --world")
         from turtlescout.world.files import load_world
 
         return load_world(args.world)
+    from turtlescout.world.families import DEFAULT_FAMILY
     from turtlescout.world.generator import generate_arena
 
-    return generate_arena(0 if args.arena_seed is None else args.arena_seed)
+    return generate_arena(0 if args.arena_seed is None else args.arena_seed,
+                          args.family or DEFAULT_FAMILY)
 
 
 def cmd_run(args) -> int:

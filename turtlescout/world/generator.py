@@ -1,192 +1,143 @@
-"""Random arenas: a walled 6 x 6 m room with thin walls, pillars, blocks and low bricks.
+"""Random arenas of several families (:mod:`turtlescout.world.families`).
 
-:func:`generate_arena` is a pure function of its seed. Lengths are rounded to
-millimetres and angles to tenths of a degree so that world files stay readable
-and round-trip exactly.
+:func:`generate_arena` is a pure function of its seed and family. Lengths are
+rounded to millimetres and angles to tenths of a degree so that world files stay
+readable and round-trip exactly.
 """
 
 from __future__ import annotations
 
-import math
+import zlib
+from dataclasses import replace
 
 import numpy as np
 from scipy import ndimage
 
 from turtlescout.turtlebot2 import BASE_RADIUS
-from turtlescout.world.geometry import min_signed_distance
-from turtlescout.world.model import Obstacle, Pose2D, World
+from turtlescout.world.families import DEFAULT_FAMILY, FAMILIES, get_family
+from turtlescout.world.families.classic import HALF, INTERIOR, boundary_walls
+from turtlescout.world.families.common import Bounds, free_start
+from turtlescout.world.model import Pose2D, World
 from turtlescout.world.raster import TruthRaster
 
-HALF = 3.0  # interior is [-HALF, HALF]^2
-WALL_THICKNESS = 0.15
-TALL = 0.6  # height of walls, cylinders and blocks
-BRICK_HEIGHT = 0.2  # below the scan plane: only the bumpers feel it
-N_STATIC = (6, 14)  # inclusive range of interior obstacles other than bricks
-N_BRICKS = (0, 2)
-START_CLEARANCE = 0.1  # robot disk edge to nearest obstacle
+__all__ = [
+    "DEFAULT_FAMILY", "FAMILIES", "HALF", "boundary_walls", "generate_arena",
+    "reachable_fraction",
+]
+
 REACH_MARGIN = 0.05  # added to BASE_RADIUS for the reachability check
 MIN_REACHABLE_FRACTION = 0.75
-PLACEMENT_TRIES = 50
-START_CANDIDATES = 256
-MAX_ATTEMPTS = 1000  # about 1 % of draws are rejected; this is only a safety net
+MAX_ATTEMPTS = 1000  # about 1 % of classic draws are rejected; this is only a safety net
 
 
-def generate_arena(seed: int) -> World:
-    """A random arena, deterministic in ``seed``.
+def generate_arena(seed: int, family: str = DEFAULT_FAMILY) -> World:
+    """A random arena of ``family``, deterministic in ``seed``.
 
     Parameters
     ----------
     seed : int
-        Seed for ``numpy.random.default_rng``.
+        Seed for ``numpy.random.default_rng`` (with the family's CRC-32 as a second
+        entropy word for families other than classic).
+    family : str
+        A name in :data:`FAMILIES` (default ``classic``, the contest arena).
 
     Returns
     -------
     World
-        Four boundary walls, 6-14 tall interior obstacles and 0-2 low bricks, all
-        inside the interior, and a start pose clear of every obstacle by at least
-        ``START_CLEARANCE``. Arenas whose :func:`reachable_fraction` is below
-        ``MIN_REACHABLE_FRACTION`` are redrawn from the same generator.
-        ``meta`` holds ``seed``, ``attempts`` and ``reachable_fraction``.
+        Named ``arena-SEED`` (classic) or ``arena-FAMILY-SEED``, with source
+        ``arena-seed SEED`` or ``arena-seed SEED (FAMILY)``. Draws whose
+        :func:`reachable_fraction` is below ``MIN_REACHABLE_FRACTION``, or where the
+        robot cannot reach one of the family's probe points, are redrawn from the same
+        generator. ``meta`` holds ``seed``, ``family``, ``attempts``,
+        ``reachable_fraction`` and ``interior`` (the room's free rectangle).
+
+    Raises
+    ------
+    InputError
+        An unknown family (the message names the known ones).
     """
-    rng = np.random.default_rng(seed)
+    fam = get_family(family)
+    if fam.name == DEFAULT_FAMILY:
+        rng = np.random.default_rng(seed)
+        name, source = f"arena-{seed}", f"arena-seed {seed}"
+    else:  # a stream of its own, so that the families' arenas of one seed are unrelated
+        rng = np.random.default_rng([seed, zlib.crc32(fam.name.encode())])
+        name, source = f"arena-{fam.name}-{seed}", f"arena-seed {seed} ({fam.name})"
     for attempt in range(1, MAX_ATTEMPTS + 1):
-        interior = _interior_obstacles(rng)
-        if interior is None:
+        draft = fam.draw(rng)
+        if draft is None:
             continue
-        obstacles = boundary_walls() + interior
-        start = _free_start(rng, obstacles)
+        start = draft.start or free_start(rng, draft.obstacles, draft.interior)
         if start is None:
             continue
-        world = World(obstacles, start, name=f"arena-{seed}", source=f"arena-seed {seed}")
-        fraction = reachable_fraction(world)
-        if fraction >= MIN_REACHABLE_FRACTION:
-            world.meta.update(seed=seed, attempts=attempt, reachable_fraction=fraction)
+        world = World(draft.obstacles, start, name=name, source=source)
+        raster = TruthRaster.from_world(world)
+        fraction, centres = _sweep(raster, draft.interior)
+        if fraction >= MIN_REACHABLE_FRACTION and all(
+            _holds(raster, centres, x, y) for x, y in draft.probes
+        ):
+            world.meta.update(seed=seed, family=fam.name, attempts=attempt,
+                              reachable_fraction=fraction, interior=draft.interior)
             return world
-    raise RuntimeError(f"arena-seed {seed}: no acceptable arena in {MAX_ATTEMPTS} attempts")
+    raise RuntimeError(f"{source}: no acceptable arena in {MAX_ATTEMPTS} attempts")
 
 
-def boundary_walls() -> tuple[Obstacle, ...]:
-    """The four 0.15 m walls around the interior, overlapping at the corners."""
-    t, h = WALL_THICKNESS, TALL
-    off = HALF + t / 2
-    span = 2 * HALF + 2 * t
-    return (
-        Obstacle("box", 0.0, -off, h, size_x=span, size_y=t, name="wall-south"),
-        Obstacle("box", 0.0, off, h, size_x=span, size_y=t, name="wall-north"),
-        Obstacle("box", -off, 0.0, h, size_x=t, size_y=span, name="wall-west"),
-        Obstacle("box", off, 0.0, h, size_x=t, size_y=span, name="wall-east"),
-    )
-
-
-def reachable_fraction(world: World, half: float = HALF) -> float:
-    """Share of the free interior that the robot disk can sweep from its start.
+def reachable_fraction(world: World, interior: Bounds | None = None) -> float:
+    """Share of the room's free interior that the robot disk can sweep from its start.
 
     The disk has radius ``R = BASE_RADIUS + REACH_MARGIN``. Its centre can be on
     the cells of ``TruthRaster.reachable(R)``; the disk covers every free cell within
     ``R`` of such a cell (a morphological opening of the free space). Cells are those
-    of :class:`TruthRaster` whose centres lie in ``[-half, half]^2``; the result is
-    covered cells over ``interior_free()`` cells.
+    of :class:`TruthRaster` whose centres lie in ``interior``; the result is covered
+    cells over ``interior_free()`` cells.
+
+    A start closer than ``R`` to an obstacle (the ``blind-start`` family) first backs
+    off: the disk's centre starts from the nearest cell that is clear by ``R`` and
+    that the robot itself (radius ``BASE_RADIUS``) can reach from the start.
+
+    Parameters
+    ----------
+    world : World
+    interior : Bounds, optional
+        ``(xmin, ymin, xmax, ymax)`` of the room's interior; default
+        ``world.meta["interior"]`` for a generated world, else the classic 6 x 6 m room.
     """
+    if interior is None:
+        interior = world.meta.get("interior", INTERIOR)
+    return _sweep(TruthRaster.from_world(world), interior)[0]
+
+
+def _sweep(raster: TruthRaster, interior: Bounds) -> tuple[float, np.ndarray]:
+    """:func:`reachable_fraction` and the cells the disk centre can reach."""
     radius = BASE_RADIUS + REACH_MARGIN
-    raster = TruthRaster.from_world(world)
     gx, gy = raster.centres()
-    inside = (np.abs(gx) <= half) & (np.abs(gy) <= half)
+    xmin, ymin, xmax, ymax = interior
+    inside = (gx >= xmin) & (gx <= xmax) & (gy >= ymin) & (gy <= ymax)
     free = raster.interior_free() & inside
     centres = raster.reachable(radius)
+    if not centres.any():
+        centres = _backed_off(raster, radius)
     if not free.any() or not centres.any():
-        return 0.0
+        return 0.0, centres
     to_centre = ndimage.distance_transform_edt(~centres) * raster.resolution
     covered = (to_centre <= radius) & free
-    return float(np.count_nonzero(covered) / np.count_nonzero(free))
+    return float(np.count_nonzero(covered) / np.count_nonzero(free)), centres
 
 
-def _interior_obstacles(rng: np.random.Generator) -> tuple[Obstacle, ...] | None:
-    """Tall obstacles then bricks, inside the interior and apart; None if one won't fit."""
-    n_static = int(rng.integers(N_STATIC[0], N_STATIC[1] + 1))
-    n_bricks = int(rng.integers(N_BRICKS[0], N_BRICKS[1] + 1))
-    kinds = [str(k) for k in rng.choice(["wall", "cylinder", "block"], size=n_static)]
-    kinds += ["brick"] * n_bricks
-    placed: list[Obstacle] = []
-    counts: dict[str, int] = {}
-    for kind in kinds:
-        counts[kind] = counts.get(kind, 0) + 1
-        name = f"{kind}-{counts[kind]}"
-        for _ in range(PLACEMENT_TRIES):
-            ob = _random_obstacle(rng, kind, name)
-            if not placed or _clear_of(ob, placed):
-                placed.append(ob)
-                break
-        else:
-            return None
-    return tuple(placed)
+def _backed_off(raster: TruthRaster, radius: float) -> np.ndarray:
+    """``reachable(radius)`` seen from the nearest such cell the robot can get to."""
+    robot = raster.reachable(BASE_RADIUS)
+    clear = robot & (raster.sdf_all > radius)
+    if not clear.any():
+        return clear
+    si, sj = raster.cell_of(raster.world.start.x, raster.world.start.y)
+    i, j = np.nonzero(clear)
+    k = int(np.argmin(np.hypot(i - si, j - sj)))
+    gx, gy = raster.centres()
+    seed = Pose2D(float(gx[i[k], j[k]]), float(gy[i[k], j[k]]))
+    return replace(raster, world=replace(raster.world, start=seed)).reachable(radius)
 
 
-def _random_obstacle(rng: np.random.Generator, kind: str, name: str) -> Obstacle:
-    """One obstacle of ``kind`` with a random size and yaw, fully inside the interior."""
-    if kind == "cylinder":
-        r = _mm(rng.uniform(0.15, 0.3))
-        x, y = (_mm(rng.uniform(-HALF + r, HALF - r)) for _ in range(2))
-        return Obstacle("cylinder", x, y, TALL, radius=r, name=name)
-    if kind == "wall":
-        size_x, size_y, height = rng.uniform(0.5, 2.0), 0.16, TALL
-    elif kind == "block":
-        size_x = size_y = rng.uniform(0.2, 0.6)
-        height = TALL
-    else:  # brick
-        size_x, size_y, height = rng.uniform(0.5, 1.5), rng.uniform(0.16, 0.3), BRICK_HEIGHT
-    size_x, size_y = _mm(size_x), _mm(size_y)
-    yaw_deg = _deg(rng.uniform(-90.0, 90.0))
-    c, s = abs(math.cos(math.radians(yaw_deg))), abs(math.sin(math.radians(yaw_deg)))
-    hx = 0.5 * (size_x * c + size_y * s)
-    hy = 0.5 * (size_x * s + size_y * c)
-    # mm rounding of the centre may push the footprint out by 0.5 mm: keep 1 mm inside
-    x = _mm(rng.uniform(-HALF + hx + 1e-3, HALF - hx - 1e-3))
-    y = _mm(rng.uniform(-HALF + hy + 1e-3, HALF - hy - 1e-3))
-    return Obstacle("box", x, y, height, size_x=size_x, size_y=size_y, yaw_deg=yaw_deg, name=name)
-
-
-def _clear_of(ob: Obstacle, others: list[Obstacle]) -> bool:
-    """Whether the outline of ``ob`` stays outside every obstacle in ``others``."""
-    px, py = _outline(ob)
-    return bool(np.all(min_signed_distance(others, px, py) > 0.0))
-
-
-def _outline(ob: Obstacle, step: float = 0.02) -> tuple[np.ndarray, np.ndarray]:
-    """Points every ``step`` metres around an obstacle's footprint, plus its centre."""
-    if ob.shape == "cylinder":
-        t = np.linspace(0.0, 2 * np.pi, max(8, int(2 * np.pi * ob.radius / step)), False)
-        px, py = ob.radius * np.cos(t), ob.radius * np.sin(t)
-    else:
-        hx, hy = ob.size_x / 2, ob.size_y / 2
-        nx, ny = max(2, int(ob.size_x / step) + 1), max(2, int(ob.size_y / step) + 1)
-        ex, ey = np.linspace(-hx, hx, nx), np.linspace(-hy, hy, ny)
-        lx = np.concatenate([ex, ex, np.full(ny, -hx), np.full(ny, hx)])
-        ly = np.concatenate([np.full(nx, -hy), np.full(nx, hy), ey, ey])
-        c, s = math.cos(ob.yaw), math.sin(ob.yaw)
-        px, py = c * lx - s * ly, s * lx + c * ly
-    return np.append(px, 0.0) + ob.x, np.append(py, 0.0) + ob.y
-
-
-def _free_start(rng: np.random.Generator, obstacles: tuple[Obstacle, ...]) -> Pose2D | None:
-    """A random pose whose robot disk clears every obstacle by START_CLEARANCE, or None."""
-    need = BASE_RADIUS + START_CLEARANCE
-    # rounding to mm moves the centre by <= 0.5 mm: demand 1 mm extra
-    lim = HALF - need - 1e-3
-    px = np.round(rng.uniform(-lim, lim, START_CANDIDATES), 3)
-    py = np.round(rng.uniform(-lim, lim, START_CANDIDATES), 3)
-    yaws = np.round(rng.uniform(-180.0, 180.0, START_CANDIDATES), 1)
-    ok = np.flatnonzero(min_signed_distance(obstacles, px, py) >= need)
-    if ok.size == 0:
-        return None
-    k = ok[0]
-    return Pose2D(float(px[k]) + 0.0, float(py[k]) + 0.0, math.radians(float(yaws[k]) + 0.0))
-
-
-def _mm(value: float) -> float:
-    """Round a length to millimetres (and turn -0.0 into 0.0)."""
-    return round(float(value), 3) + 0.0
-
-
-def _deg(value: float) -> float:
-    """Round an angle to tenths of a degree (and turn -0.0 into 0.0)."""
-    return round(float(value), 1) + 0.0
+def _holds(raster: TruthRaster, mask: np.ndarray, x: float, y: float) -> bool:
+    i, j = raster.cell_of(x, y)
+    return 0 <= i < mask.shape[0] and 0 <= j < mask.shape[1] and bool(mask[i, j])
