@@ -2,12 +2,24 @@
 
     python3 benchmarks/slam.py [--seeds 200-209] [--time-limit 900] [--controller wander]
                                [--odometry-noise realistic] [--workers 2] [--no-matcher]
+                               [--worlds arenas|corridors] [--mappers odometry,gmapping]
+                               [--no-speed]
 
-1. Full contests on each arena with each mapper: ``map_accuracy``, ``pose_rmse_m``
-   (estimated against true pose, every control step), ``final_pose_error_m``,
-   coverage and the real-time factor; then the medians.
+    # the corridor worlds, as the contest runs them, with and without the heading prior:
+    python3 benchmarks/slam.py --worlds corridors --controller frontier \\
+        --odometry-noise gazebo --mappers gmapping-no-yaw-prior,gmapping --no-speed \\
+        --no-matcher
+
+``--mappers`` takes the registered mappers and ``gmapping-no-yaw-prior``: gmapping
+without the heading prior from the odometry's covariance (``odometry_yaw_prior``).
+
+1. Full contests on each arena (generated arenas ``--seeds``, or the hand-built
+   corridor worlds of :func:`corridor_worlds`) with each mapper: ``map_accuracy``,
+   ``pose_rmse_m`` (estimated against true pose, every control step),
+   ``final_pose_error_m``, coverage and the real-time factor; then the medians.
 2. Milliseconds per filter update at 30 and at 80 particles: one contest's sensor
-   stream is recorded, then replayed into gmapping mappers alone.
+   stream is recorded, then replayed into gmapping mappers alone (parts 2 and 3 are
+   skipped with ``--no-speed``).
 3. Memory: the copy-on-write tiles against copying whole grids on every resample.
 4. The scan matcher against a reference of GMapping's own (kernel search over the
    cells' mean hit points) on a synthetic map: poses recovered from 0.10 m / 5° and
@@ -40,21 +52,110 @@ from turtlescout.robot.mapping.gmapping import (
 from turtlescout.robot.mapping.scan_matcher import MOVES, MatchSettings, ScanMatcher
 from turtlescout.sim.segment_scan import segment_scan as cast
 from turtlescout.world.generator import generate_arena
+from turtlescout.world.model import Obstacle, Pose2D, World
 
 MAPPERS = ("odometry", "gmapping")
+# gmapping as before the odometry's covariance reached it: no heading prior
+NO_YAW_PRIOR = "gmapping-no-yaw-prior"
+mapping_base.MAPPERS.setdefault(
+    NO_YAW_PRIOR,
+    lambda seed: GMappingMapper(GMappingParams(odometry_yaw_prior=False), seed=seed),
+)
 
 
 def seed_range(text: str) -> list[int]:
     return parse_seed_range(text, "--seeds")
 
 
-def one(job: tuple[int, str, str, str, float]) -> dict:
-    seed, mapper, controller, noise, limit = job
-    rec = play(RunConfig(world=generate_arena(seed), controller=controller, mapper=mapper,
+# -- corridor worlds ------------------------------------------------------------------
+WALL = 0.15  # m, wall thickness
+HALF = 3.0  # m, half the side of the 6 x 6 m room's interior
+
+
+def _box(x0: float, y0: float, x1: float, y1: float) -> Obstacle:
+    return Obstacle("box", 0.5 * (x0 + x1), 0.5 * (y0 + y1), 0.6,
+                    size_x=abs(x1 - x0), size_y=abs(y1 - y0))
+
+
+def _room() -> list[Obstacle]:
+    h, t = HALF, WALL
+    return [_box(-h - t, h, h + t, h + t), _box(-h - t, -h - t, h + t, -h),
+            _box(h, -h, h + t, h), _box(-h - t, -h, -h, h)]
+
+
+def serpentine(n: int, width: float, wall: float = WALL, gap: float = 0.85,
+               along_y: bool = False, name: str = "") -> World:
+    """``n`` corridors of ``width`` along x from the room's south wall, joined at
+    alternating ends by ``gap``-long openings, between walls ``wall`` thick; the room
+    beyond them is a solid block. ``along_y`` swaps x and y."""
+    h = HALF
+    obs = _room()
+    y = -h
+    for k in range(n - 1):
+        y += width
+        obs.append(_box(-h, y, h - gap, y + wall) if k % 2 == 0
+                   else _box(-h + gap, y, h, y + wall))
+        y += wall
+    y += width
+    if y < h - 0.05:
+        obs.append(_box(-h, y, h, h))
+    start = Pose2D(-h + 0.5, -h + width / 2, 0.0)
+    if along_y:
+        obs = [Obstacle("box", o.y, o.x, o.height, size_x=o.size_y, size_y=o.size_x)
+               for o in obs]
+        start = Pose2D(start.y, start.x, 0.5 * math.pi - start.yaw)
+    return World(tuple(obs), start, name=name, source="benchmarks/slam.py")
+
+
+def comb(teeth: int, main: float, tooth: float, length: float, both: bool = False,
+         name: str = "") -> World:
+    """A ``main``-wide corridor along x with ``teeth`` dead ends ``tooth`` wide and
+    ``length`` long off its north side (and its south side too when ``both``); the
+    rest of the room is solid."""
+    h, t = HALF, WALL
+    obs = _room()
+    y0, y1 = (-0.5 * main, 0.5 * main) if both else (-h, -h + main)
+    x = -h
+    for _ in range(teeth - 1):
+        x += tooth
+        obs.append(_box(x, y1, x + t, y1 + length))
+        if both:
+            obs.append(_box(x, y0 - length, x + t, y0))
+        x += t
+    x += tooth
+    obs.append(_box(-h, y1 + length, h, h))
+    if x < h - 0.05:
+        obs.append(_box(x, y1, h, y1 + length))
+    if both:
+        obs.append(_box(-h, -h, h, y0 - length))
+        if x < h - 0.05:
+            obs.append(_box(x, y0 - length, h, y0))
+    return World(tuple(obs), Pose2D(-h + 0.5, 0.5 * (y0 + y1), 0.0), name=name,
+                 source="benchmarks/slam.py")
+
+
+def corridor_worlds() -> list[World]:
+    """Serpentines of 3, 4 and 6 corridors 0.65-0.9 m wide and two combs of dead
+    ends, each in a 6 x 6 m room with 0.15 m walls."""
+    return [
+        serpentine(4, 0.80, name="serp4-0.80"),
+        serpentine(3, 0.75, name="serp3-0.75"),
+        serpentine(4, 0.90, wall=0.8, name="serp4-0.90-thick"),
+        serpentine(4, 0.65, gap=0.8, name="serp4-0.65"),
+        serpentine(3, 0.85, along_y=True, name="serp3-0.85-y"),
+        serpentine(6, 0.85, name="serp6-0.85"),
+        comb(5, 0.80, 0.75, 2.6, name="comb5"),
+        comb(4, 0.85, 0.70, 1.8, both=True, name="comb4x2"),
+    ]
+
+
+def one(job: tuple[str, World, str, str, str, float]) -> dict:
+    label, world, mapper, controller, noise, limit = job
+    rec = play(RunConfig(world=world, controller=controller, mapper=mapper,
                          odometry_noise=noise, time_limit_s=limit))
     m = rec.metrics
     return {
-        "arena": seed, "mapper": mapper, "status": m["status"],
+        "arena": label, "mapper": mapper, "status": m["status"],
         "map_accuracy": m["map_accuracy"], "coverage": m["coverage"],
         "pose_rmse_m": m["pose_rmse_m"],
         "final_pose_error_m": m["final_pose_error_m"],
@@ -64,22 +165,31 @@ def one(job: tuple[int, str, str, str, float]) -> dict:
 
 # -- 1. contests ---------------------------------------------------------------------
 def contests(args) -> list[dict]:
-    jobs = [(s, mp, args.controller, args.odometry_noise, args.time_limit)
-            for s in args.seeds for mp in MAPPERS]
+    if args.worlds == "corridors":
+        worlds = [(w.name, w) for w in corridor_worlds()]
+        what = "corridor worlds"
+    else:
+        worlds = [(str(s), generate_arena(s)) for s in args.seeds]
+        contiguous = args.seeds == list(range(args.seeds[0], args.seeds[-1] + 1))
+        what = (f"arenas {args.seeds[0]}-{args.seeds[-1]}" if contiguous
+                else "arenas " + ", ".join(map(str, args.seeds)))
+    jobs = [(label, w, mp, args.controller, args.odometry_noise, args.time_limit)
+            for label, w in worlds for mp in args.mappers]
     with ProcessPoolExecutor(args.workers) as pool:
         rows = list(pool.map(one, jobs))
+    order = {label: i for i, (label, _) in enumerate(worlds)}
     print(f"\n## contests: {args.controller}, {args.time_limit:.0f} s, "
-          f"{args.odometry_noise} odometry, arenas {args.seeds[0]}-{args.seeds[-1]}")
+          f"{args.odometry_noise} odometry, {what}")
     print("| arena | mapper | map_accuracy | pose_rmse_m | final_pose_error_m | coverage | RTF |")
     print("|---:|---|---:|---:|---:|---:|---:|")
-    for r in sorted(rows, key=lambda r: (r["arena"], r["mapper"])):
+    for r in sorted(rows, key=lambda r: (order[r["arena"]], r["mapper"])):
         print(f"| {r['arena']} | {r['mapper']} | {r['map_accuracy']:.4f} | "
               f"{r['pose_rmse_m']:.3f} | {r['final_pose_error_m']:.3f} | {r['coverage']:.3f} | "
               f"{r['realtime_factor']:.0f}x |")
     print("\n| mapper | median map_accuracy | median pose_rmse_m | median final_pose_error_m "
           "| median coverage | median RTF (2 jobs at once) |")
     print("|---|---:|---:|---:|---:|---:|")
-    for mp in MAPPERS:
+    for mp in args.mappers:
         rs = [r for r in rows if r["mapper"] == mp]
 
         def med(key, rs=rs):
@@ -303,11 +413,16 @@ def main() -> None:
     parser.add_argument("--controller", default="wander")
     parser.add_argument("--odometry-noise", default="realistic")
     parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--worlds", choices=("arenas", "corridors"), default="arenas",
+                        help="generated arenas (--seeds) or the corridor worlds")
+    parser.add_argument("--mappers", type=lambda s: s.split(","), default=list(MAPPERS))
+    parser.add_argument("--no-speed", action="store_true", help="skip parts 2 and 3")
     parser.add_argument("--no-matcher", action="store_true", help="skip part 4")
     args = parser.parse_args()
     t0 = time.perf_counter()
     contests(args)
-    speed_and_memory(args)
+    if not args.no_speed:
+        speed_and_memory(args)
     if not args.no_matcher:
         matcher_comparison()
     print(f"\n(benchmark wall time {time.perf_counter() - t0:.0f} s)")

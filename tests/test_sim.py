@@ -383,6 +383,31 @@ def test_odometry_gazebo_drift_is_small():
 
 
 @pytest.fixture(scope="module")
+def reported_yaw() -> dict[str, tuple[float, float]]:
+    """Yaw error and reported yaw standard deviation after 30 s of curves, per profile."""
+    out = {}
+    for profile in ("none", "gazebo", "realistic", "high"):
+        odom, truth, _ = odom_run(profile, 0, 30.0)
+        _, _, ryaw = relative_to(ODOM_START, truth)
+        assert len(odom.pose_covariance) == 36
+        out[profile] = math.remainder(odom.yaw - ryaw, math.tau), math.sqrt(odom.yaw_variance)
+    return out
+
+
+@pytest.mark.parametrize("profile", ["gazebo", "realistic", "high"])
+def test_odometry_reports_an_honest_yaw_variance(reported_yaw, profile: str):
+    """The covariance in the message covers the yaw error (4 sigma, 1 mrad settling)."""
+    err, sd = reported_yaw[profile]
+    assert abs(err) < 4.0 * sd + 1e-3
+
+
+def test_odometry_gyro_yaw_variance_is_far_below_encoder_yaw(reported_yaw):
+    sd = {p: v[1] for p, v in reported_yaw.items()}
+    assert sd["none"] == 0.0
+    assert 0.0 < sd["gazebo"] < sd["realistic"] / 10 < sd["high"] / 10
+
+
+@pytest.fixture(scope="module")
 def long_drift() -> dict[tuple[str, int], float]:
     """Drift (position error / path length) after 80 s of curves, per profile and seed."""
     drift = {}

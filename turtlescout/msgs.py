@@ -82,7 +82,20 @@ class BumperStates:
 
 @dataclass(frozen=True)
 class Odometry:
-    """Pose of ``base_footprint`` in ``odom`` (starts at 0, 0, 0) and body-frame velocity."""
+    """Pose of ``base_footprint`` in ``odom`` (starts at 0, 0, 0) and body-frame velocity.
+
+    ``pose_covariance`` is ``nav_msgs/Odometry``'s ``pose.covariance``: the row-major
+    6x6 covariance of ``(x, y, z, roll, pitch, yaw)`` (m², rad²), 36 floats, or
+    ``None`` when the source does not know it (the default, as for hand-made
+    messages). It is the uncertainty of the pose relative to the ``odom`` origin,
+    accumulated by dead reckoning from independent per-step errors, so it only
+    grows. In particular the yaw variance (element 35, :attr:`yaw_variance`) is a
+    sum over the steps: for two messages ``a`` and ``b`` of one source,
+    ``b.yaw_variance - a.yaw_variance`` is the variance of the yaw increment
+    ``b.yaw - a.yaw``. The unmeasured ``z``, roll and pitch carry
+    :data:`UNMEASURED_VARIANCE`, as the Kobuki driver does (which publishes constant
+    variances; the simulator's grow as they would).
+    """
 
     stamp: float
     x: float
@@ -92,6 +105,29 @@ class Odometry:
     angular_z: float = 0.0
     frame_id: str = "odom"
     child_frame_id: str = "base_footprint"
+    pose_covariance: tuple[float, ...] | None = None
+
+    UNMEASURED_VARIANCE = 1e6
+
+    def __post_init__(self):
+        if self.pose_covariance is not None and len(self.pose_covariance) != 36:
+            raise ValueError(
+                f"pose_covariance: 36 values expected, got {len(self.pose_covariance)}"
+            )
+
+    @property
+    def yaw_variance(self) -> float | None:
+        """The yaw variance (rad², accumulated since the start), or ``None`` if unknown."""
+        return None if self.pose_covariance is None else self.pose_covariance[35]
+
+    @staticmethod
+    def planar_covariance(cov_xy_yaw) -> tuple[float, ...]:
+        """The 36-value ``pose_covariance`` of a 3x3 ``(x, y, yaw)`` covariance."""
+        c = np.zeros((6, 6))
+        idx = np.array([0, 1, 5])
+        c[np.ix_(idx, idx)] = np.asarray(cov_xy_yaw, float)
+        c[2, 2] = c[3, 3] = c[4, 4] = Odometry.UNMEASURED_VARIANCE
+        return tuple(float(v) for v in c.ravel())
 
 
 @dataclass(frozen=True)

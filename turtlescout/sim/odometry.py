@@ -1,6 +1,9 @@
 """Kobuki odometry: translation from the wheel encoders, yaw from encoders or gyro.
 
-The ``odom`` frame starts at (0, 0, 0) at the start pose.
+The ``odom`` frame starts at (0, 0, 0) at the start pose. Every message carries the
+pose covariance that the profile's own noise model implies (see
+:class:`OdometryModel`), accumulated by dead reckoning as
+:class:`~turtlescout.msgs.Odometry` documents.
 """
 
 from __future__ import annotations
@@ -63,12 +66,32 @@ def noise_profile(name: str) -> OdometryNoise:
         raise InputError(f"--odometry-noise: unknown profile '{name}' (expected {known})") from None
 
 
+# Calibration errors (radius, mismatch) are fixed per run: their share of the variance
+# is counted as a random walk of ``error²`` per metre driven and per radian turned
+# (too much for shorter increments, too little for longer ones).
+CALIBRATION_LENGTH = 1.0  # m
+CALIBRATION_ANGLE = 1.0  # rad
+# The encoders' own physical slip, which no profile models but MuJoCo's wheels have:
+# relative error per wheel, counted as the calibration errors are.
+PHYSICAL_SLIP = 0.002
+
+
 def wrap_angle(a: float) -> float:
     return math.atan2(math.sin(a), math.cos(a))
 
 
 class OdometryModel:
-    """Integrates wheel increments (and the gyro) into an odometry pose."""
+    """Integrates wheel increments (and the gyro) into an odometry pose and its covariance.
+
+    The ``(x, y, yaw)`` covariance is propagated through every physics chunk as an EKF
+    would, ``P = F P Fᵀ + G Q Gᵀ``, with ``Q`` the covariance of the chunk's driven
+    distance and turn from the profile's noise model: the slip noise exactly (from the
+    measured wheel increments), the gyro's white noise, and the calibration errors
+    and physical slip as random walks (:data:`CALIBRATION_LENGTH`). Only the profile's
+    magnitudes are used, never the signs drawn for the run. The yaw variance is thus
+    a sum of the chunks' turn variances: about 2.5e-9 rad² per 50 ms with the
+    ``gazebo`` gyro, about 1e-3 rad² per metre with ``realistic`` encoder yaw.
+    """
 
     def __init__(self, profile: OdometryNoise, rng: np.random.Generator):
         self.profile = profile
@@ -79,6 +102,7 @@ class OdometryModel:
         self.scale = np.array([1.0 + common - diff, 1.0 + common + diff])  # left, right
         self.x = self.y = self.yaw = 0.0
         self.linear_x = self.angular_z = 0.0
+        self._cov = (0.0,) * 6  # xx, xy, x-yaw, yy, y-yaw, yaw-yaw
 
     def update(
         self,
@@ -113,14 +137,61 @@ class OdometryModel:
             if p.gyro_noise_std > 0.0:
                 dyaw += self.rng.normal(0.0, p.gyro_noise_std) * dt
         mid = self.yaw + 0.5 * dyaw
+        self._propagate(wheels, dist, mid, dt)
         self.x += dist * math.cos(mid)
         self.y += dist * math.sin(mid)
         self.yaw = wrap_angle(self.yaw + dyaw)
         if dt > 0:
             self.linear_x, self.angular_z = dist / dt, dyaw / dt
 
+    def increment_covariance(self, wheels: np.ndarray, dt: float) -> tuple[float, float, float]:
+        """Variance of one chunk's driven distance, its covariance with the turn and the
+        turn's variance, by the profile's noise model, from the measured wheel
+        increments."""
+        p = self.profile
+        b, length, angle = tb.WHEEL_SEPARATION, CALIBRATION_LENGTH, CALIBRATION_ANGLE
+        wl, wr = float(wheels[0]), float(wheels[1])
+        slip = p.slip_std**2 * (wl * wl + wr * wr)  # white, per wheel
+        path = abs(wl + wr) / 2.0 * length  # m², for the random walks
+        turn = abs(wr - wl) / b * angle  # rad²
+        common, mismatch = p.radius_error**2, p.wheel_mismatch**2
+        phys = PHYSICAL_SLIP**2 * (abs(wl) + abs(wr)) * length  # independent per wheel
+        var_d = (slip + phys) / 4 + common * path + mismatch * b * b / 16 * turn
+        if p.yaw == "encoders":
+            var_t = (slip + phys + mismatch * path) / (b * b) + common * turn
+            return var_d, p.slip_std**2 * (wr * wr - wl * wl) / (2 * b), var_t
+        # the gyro's (or the truth's) turn, independent of the wheels
+        return var_d, 0.0, (p.gyro_noise_std * dt) ** 2 if p.yaw == "gyro" else 0.0
+
+    def _propagate(self, wheels: np.ndarray, dist: float, mid: float, dt: float) -> None:
+        """``P = F P Fᵀ + G Q Gᵀ`` for one chunk, written out (it runs every 50 ms)."""
+        xx, xy, xt, yy, yt, tt = self._cov
+        c, s = math.cos(mid), math.sin(mid)
+        u0, u1 = -dist * s, dist * c  # F = I + u e_yawᵀ
+        xx += 2 * u0 * xt + u0 * u0 * tt
+        xy += u0 * yt + u1 * xt + u0 * u1 * tt
+        yy += 2 * u1 * yt + u1 * u1 * tt
+        xt += u0 * tt
+        yt += u1 * tt
+        qd, qc, qt = self.increment_covariance(wheels, dt)
+        # G = [[c, u0 / 2], [s, u1 / 2], [0, 1]]
+        h0, h1 = 0.5 * u0, 0.5 * u1
+        qx = (qd * c + qc * h0, qc * c + qt * h0)  # Q g_x
+        qy = (qd * s + qc * h1, qc * s + qt * h1)
+        self._cov = (
+            xx + c * qx[0] + h0 * qx[1], xy + c * qy[0] + h0 * qy[1], xt + qx[1],
+            yy + s * qy[0] + h1 * qy[1], yt + qy[1], tt + qt,
+        )
+
+    @property
+    def cov(self) -> np.ndarray:
+        """The ``(x, y, yaw)`` covariance of the odometry pose, 3x3."""
+        xx, xy, xt, yy, yt, tt = self._cov
+        return np.array([[xx, xy, xt], [xy, yy, yt], [xt, yt, tt]])
+
     def message(self, stamp: float) -> Odometry:
         return Odometry(
             stamp=stamp, x=self.x, y=self.y, yaw=self.yaw,
             linear_x=self.linear_x, angular_z=self.angular_z,
+            pose_covariance=Odometry.planar_covariance(self.cov),
         )

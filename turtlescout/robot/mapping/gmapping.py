@@ -6,7 +6,8 @@ Every particle carries a robot pose and its own occupancy map. Once the robot ha
 driven ``linear_update`` or turned ``angular_update`` since the last processed scan:
 
 1. every particle's pose is drawn from the odometry motion model
-   (:mod:`.motion_model`);
+   (:mod:`.motion_model`), its heading noise no wider than the odometry's own
+   covariance says;
 2. every particle is scan-matched against its own map by hill climbing
    (:mod:`.scan_matcher`), and takes the matched pose when its score exceeds
    ``minimum_score``;
@@ -45,6 +46,19 @@ Where this differs from OpenSLAM GMapping, and why (measured with
 * the Kinect's 640 beams are thinned (every ``match_stride``-th beam is matched;
   hits and free space keep about one beam per cell) and a cell counts at most one
   hit and one visit per scan;
+* the heading prior comes from the odometry's own covariance
+  (``nav_msgs/Odometry``'s ``pose.covariance``, which GMapping ignores): the yaw
+  increment's variance ``v`` since the last processed scan, the difference of the
+  two messages' yaw variances, weighs a penalty ``exp(-k Δθ²)``, ``k ∝ 1/v``, on the
+  matched heading's deviation from the odometry's, and caps the motion model's
+  heading noise at ``√v`` (``odometry_yaw_prior``). In corridors, where the two
+  parallel walls hold the heading only loosely in GMapping's flat score, the match
+  otherwise turns the pose that a gyro knows to 0.01° and the map bends: with the
+  ``gazebo`` gyro, the frontier explorer on the corridor worlds of
+  ``benchmarks/slam.py`` went from a median pose error of 0.058 m to 0.021 m (map
+  accuracy 0.990 to 1.000), with ``realistic`` encoder yaw it is about unchanged.
+  Without a covariance (hand-made messages) it falls back to
+  ``angular_odometry_reliability``, as GMapping;
 * bumper presses mark obstacles the scan cannot see (:mod:`.bumper_layer`).
 """
 
@@ -52,7 +66,7 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -127,7 +141,32 @@ class GMappingParams:
     linear_odometry_reliability, angular_odometry_reliability : float
         Scale a candidate pose's score by ``exp(-k |Δ|²)`` for its distance from
         the motion model's pose (1/m², 1/rad²; GMapping has them, off). The linear
-        one keeps a view of a single flat wall from sliding the pose along it.
+        one keeps a view of a single flat wall from sliding the pose along it. The
+        angular one applies when the odometry's covariance is unknown (or
+        ``odometry_yaw_prior`` is off).
+    odometry_yaw_prior : bool
+        When the odometry messages carry a covariance, take the heading prior from
+        the variance ``v`` of the increment's yaw (the difference of the messages'
+        yaw variances, clamped to ``yaw_variance_min``-``yaw_variance_max``): scale a
+        candidate's score by ``exp(-k Δθ²)``, ``Δθ`` its heading's deviation from the
+        particle's previous heading plus the odometry's turn and
+        ``k = odometry_yaw_weight / v``, and cap the motion model's ``sigma_θ`` at
+        ``√v``.
+    odometry_yaw_weight : float
+        ``k · v`` of the heading prior. Were the score a likelihood it would be 0.5,
+        but GMapping's score is flat: its log falls by only about ``80 Δθ²`` when the
+        whole scan turns (``sigma`` 0.05, endpoints 2 m away), though a match fixes
+        the heading to about 0.1°. The weight is that curvature times a match's
+        heading variance, ``80 · (0.1°)²``, so that the climb ends near the
+        variance-weighted mean of the scan's and the odometry's headings: a gyro's
+        heading (``gazebo``, ``k`` in the thousands) holds, encoder yaw
+        (``realistic``, ``k`` about 2-8) barely pulls. Stronger, the part of every
+        encoder error that the match leaves stays in the map (``0.002`` made the
+        pose error of ``benchmarks/slam.py``'s realistic contests four times worse).
+    yaw_variance_min, yaw_variance_max : float
+        Clamp of the increment's yaw variance ``v`` (rad²; ``(0.01°)²`` and
+        ``(10°)²``): perfect odometry still lets the scan turn the pose a little,
+        and a huge variance keeps a faint prior.
     occ_thresh : float
         A cell is published occupied when ``hits / visits > occ_thresh``.
     fullness_threshold : float
@@ -172,6 +211,10 @@ class GMappingParams:
     skip_unknown: bool = True
     linear_odometry_reliability: float = 20.0
     angular_odometry_reliability: float = 0.0
+    odometry_yaw_prior: bool = True
+    odometry_yaw_weight: float = 2.5e-4
+    yaw_variance_min: float = 3e-8
+    yaw_variance_max: float = 0.03
     occ_thresh: float = 0.25
     fullness_threshold: float = 0.1
     match_stride: int = 8
@@ -257,6 +300,7 @@ class GMappingMapper:
         self._node = np.full(n, -1, dtype=np.intp)
         self._odom: Odometry | None = None
         self._odom_ref: tuple[float, float, float] | None = None  # odom at the last scan
+        self._odom_ref_var: float | None = None  # and its yaw variance
         self._prev_odom: tuple[float, float, float] | None = None
         self._travel = self._turn = 0.0  # since the last processed scan
         self._last_stamp = -math.inf
@@ -351,13 +395,17 @@ class GMappingMapper:
             self.store.table[1:] = self.store.table[0]
         else:
             delta = relative(self._odom_ref, cur)
-            self.poses = sample_motion(self.poses, delta, p.srr, p.srt, p.str, p.stt, self.rng)
-            self._match(beams)
+            var = self._yaw_increment_variance(odom)
+            yaw_prior = None if var is None else wrap(self.poses[:, 2] + delta[2])
+            self.poses = sample_motion(self.poses, delta, p.srr, p.srt, p.str, p.stt, self.rng,
+                                       math.inf if var is None else math.sqrt(var))
+            self._match(beams, yaw_prior, var)
             self._maybe_resample()
             self._integrate(np.arange(p.particles), beams)
         self._grow_trajectories(scan.stamp)
         self.best = int(np.argmax(self.weight_sum))
         self._odom_ref = cur
+        self._odom_ref_var = odom.yaw_variance
         self._travel = self._turn = 0.0
         self._last_stamp = scan.stamp
         self._dirty = True
@@ -399,13 +447,33 @@ class GMappingMapper:
         )
 
     # -- scan matching and weights --------------------------------------------------
-    def _match(self, beams: _Beams) -> None:
+    def _yaw_increment_variance(self, odom: Odometry) -> float | None:
+        """The clamped variance (rad²) of the yaw increment since the last processed
+        scan, from the two messages' covariances; ``None`` when either is unknown (or
+        the prior is off)."""
+        p = self.params
+        var = odom.yaw_variance
+        if not p.odometry_yaw_prior or var is None or self._odom_ref_var is None:
+            return None
+        inc = var - self._odom_ref_var
+        if not math.isfinite(inc) or inc < 0.0:  # a reset odometry: no use
+            return None
+        return min(max(inc, p.yaw_variance_min), p.yaw_variance_max)
+
+    def _match(self, beams: _Beams, yaw_prior: np.ndarray | None = None,
+               yaw_variance: float | None = None) -> None:
+        """Scan-match and weight every particle; ``yaw_prior`` (the headings the
+        odometry predicts) and ``yaw_variance`` set the heading prior, if known."""
         p = self.params
         if beams.match_x.size == 0:
             return
+        settings = self.matcher_settings
+        if yaw_variance is not None:
+            settings = replace(settings,
+                               angular_odometry_reliability=p.odometry_yaw_weight / yaw_variance)
         matcher = ScanMatcher(self.field, beams.match_x, beams.match_y, float(p.match_stride),
-                              self.matcher_settings)
-        matched, score = matcher.optimize(self.poses)
+                              settings)
+        matched, score = matcher.optimize(self.poses, yaw_prior)
         ok = score > p.minimum_score
         self.poses[ok] = matched[ok]
         self.stats.matched += int(ok.sum())

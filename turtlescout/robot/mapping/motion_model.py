@@ -11,7 +11,8 @@ the motion, then composed onto every particle (OpenSLAM GMapping,
 
 As in GMapping's code, ``str`` (named "rotation from translation" in the ROS docs)
 scales the translation noise caused by turning, and ``srt`` the heading noise caused
-by driving.
+by driving. ``sigma_θ`` can be capped (``max_sigma_yaw``): the filter caps it at what
+the odometry itself reports for the increment's yaw.
 """
 
 from __future__ import annotations
@@ -52,6 +53,7 @@ def sample_motion(
     str_: float,
     stt: float,
     rng: np.random.Generator,
+    max_sigma_yaw: float = math.inf,
 ) -> np.ndarray:
     """Draw every particle's new pose from the odometry increment ``delta``.
 
@@ -65,6 +67,8 @@ def sample_motion(
         GMapping's odometry noise coefficients (see the module docstring).
     rng : numpy.random.Generator
         The filter's random source.
+    max_sigma_yaw : float
+        Cap on ``sigma_θ`` (rad).
 
     Returns
     -------
@@ -76,7 +80,7 @@ def sample_motion(
     sigma = np.array([
         srr * dx + str_ * dth + sxy * dy,
         srr * dy + str_ * dth + sxy * dx,
-        stt * dth + srt * math.hypot(dx, dy),
+        min(stt * dth + srt * math.hypot(dx, dy), max_sigma_yaw),
     ])
     noisy = delta + rng.standard_normal((len(poses), 3)) * sigma
     return compose(poses, noisy)

@@ -14,7 +14,10 @@ improves. As with GMapping's ``linearOdometryReliability`` and
 ``exp(-k_lin |Δxy|² - k_ang Δθ²)`` for its distance from the start pose: this stops
 it drifting along a flat wall that constrains nothing in that direction. (With
 GMapping's flat ``sigma`` the score's own curvature is about ``1/sigma`` per m², so
-``k_lin = 20`` weighs the start pose about as much as the scan.)
+``k_lin = 20`` weighs the start pose about as much as the scan.) The heading's
+``Δθ`` can instead be measured from a given ``yaw_prior`` per particle: the filter
+passes the heading the odometry predicts, with a ``k_ang`` from the odometry's own
+variance for the increment (:class:`~.gmapping.GMappingParams`).
 
 Unlike GMapping, the climb can ignore the beams that see new territory
 (``skip_unknown``): those whose endpoint lies in a never-observed cell. The map
@@ -139,35 +142,44 @@ class ScanMatcher:
         return self.weight * loglik.sum(axis=1), self.weight * score.sum(axis=1)
 
     def _odo_gain(self, d: np.ndarray):
-        """GMapping's odometry gain of pose offsets ``(..., 3)`` from the start pose."""
+        """GMapping's odometry gain of pose offsets ``(..., 3)`` from the prior's centre."""
         st = self.settings
         k_lin, k_ang = st.linear_odometry_reliability, st.angular_odometry_reliability
         if k_lin == 0 and k_ang == 0:
             return 1.0
-        return np.exp(-k_lin * (d[..., 0] ** 2 + d[..., 1] ** 2) - k_ang * d[..., 2] ** 2)
+        dth = (d[..., 2] + np.pi) % (2.0 * np.pi) - np.pi
+        return np.exp(-k_lin * (d[..., 0] ** 2 + d[..., 1] ** 2) - k_ang * dth**2)
 
     def _seen(self, k: np.ndarray, u: np.ndarray, v: np.ndarray) -> np.ndarray:
         """``(n, b)``: the beams of particles ``k`` whose endpoint ``(u, v)`` lies in
         an observed cell."""
         return self.field.observed_cells(k[:, None], u, v)
 
-    def optimize(self, poses: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Hill-climb every particle's pose; returns the poses and their (odometry-
-        weighted) scores.
+    def optimize(self, poses: np.ndarray, yaw_prior: np.ndarray | None = None
+                 ) -> tuple[np.ndarray, np.ndarray]:
+        """Hill-climb every particle's pose from ``poses`` ``(n, 3)``; returns the poses
+        and their (odometry-weighted) scores.
 
-        The four translated candidates reuse the current pose's endpoints, shifted;
-        only the two turned ones are computed anew.
+        The odometry gain measures headings from ``yaw_prior`` ``(n,)`` if given, else
+        from the start poses (as GMapping), positions always from the start poses. The
+        four translated candidates reuse the current pose's endpoints, shifted; only
+        the two turned ones are computed anew.
         """
         st = self.settings
         n = len(poses)
         idx = np.arange(n)
         cur = poses.copy()
+        centre = poses.copy()  # of the odometry gain
+        if yaw_prior is not None:
+            centre[:, 2] = yaw_prior
         u0, v0 = self._endpoints(cur)  # the current poses' endpoints, cells
         # Skip the off-map checks when every endpoint is far inside the map.
         self.safe = not self.field.well_inside(u0, v0, SAFE_MARGIN_CELLS)
         use = self._seen(idx, u0, v0) if st.skip_unknown else None
         use_pose = cur.copy()  # where ``use`` was chosen
         cur_score = self._score_points(idx, u0, v0, use)
+        if yaw_prior is not None:  # else the gain is 1 at the start
+            cur_score *= self._odo_gain(cur - centre)
         best_score = np.full(n, -1.0)
         steps = np.tile(np.array([st.lstep, st.lstep, st.astep]), (n, 1))
         refinement = np.zeros(n, dtype=int)
@@ -180,7 +192,7 @@ class ScanMatcher:
             steps[a] *= np.where(shrink, 0.5, 1.0)[:, None]
             early = shrink & (refinement[a] <= REFRESH_HALVINGS)
             if use is not None and early.any():
-                self._refresh(a[early], cur, poses, u0, v0, use, use_pose, cur_score)
+                self._refresh(a[early], cur, centre, u0, v0, use, use_pose, cur_score)
             best_score[a] = cur_score[a]
             na, nb = len(a), u0.shape[1]
             ua, va = u0[a], v0[a]
@@ -191,7 +203,7 @@ class ScanMatcher:
             cand = cur[a, None, :] + MOVES[None] * steps[a, None, :]
             cu[:, 4:], cv[:, 4:] = self._endpoints(cand[:, 4:])
             sc = self._score_points(a[:, None], cu, cv, None if use is None else use[a, None, :])
-            sc *= self._odo_gain(cand - poses[a, None, :])
+            sc *= self._odo_gain(cand - centre[a, None, :])
             m = np.argmax(sc, axis=1)
             s_best = sc[np.arange(na), m]
             better = s_best > cur_score[a]
@@ -202,7 +214,7 @@ class ScanMatcher:
             active[a] = (cur_score[a] > best_score[a]) | (refinement[a] < st.iterations)
         return cur, cur_score
 
-    def _refresh(self, r, cur, poses, u0, v0, use, use_pose, cur_score) -> None:
+    def _refresh(self, r, cur, centre, u0, v0, use, use_pose, cur_score) -> None:
         """Choose the beams of particles ``r`` again, if they moved since the last
         choice, and re-score their current poses with them."""
         d = cur[r] - use_pose[r]
@@ -213,4 +225,4 @@ class ScanMatcher:
         use[r] = self._seen(r, u0[r], v0[r])
         use_pose[r] = cur[r]
         cur_score[r] = (self._score_points(r, u0[r], v0[r], use[r])
-                        * self._odo_gain(cur[r] - poses[r]))
+                        * self._odo_gain(cur[r] - centre[r]))
