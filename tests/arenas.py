@@ -1,4 +1,4 @@
-"""Small hand-built arenas and a frame recorder for controller tests."""
+"""Small hand-built arenas, a frame recorder and an explore helper for controller tests."""
 
 from turtlescout.world.model import Obstacle
 
@@ -28,3 +28,17 @@ class Recorder:
 
     def on_end(self, record):
         pass
+
+
+def explore(world, seconds, monkeypatch):
+    """Play ``world`` with a fresh frontier explorer; the record, the frames and it."""
+    import turtlescout.contest.runner as runner
+    from turtlescout.contest.runner import RunConfig, play
+    from turtlescout.robot.controllers.frontier import Frontier
+
+    controller = Frontier()
+    monkeypatch.setattr(runner, "load_controller", lambda spec: controller)
+    rec = Recorder()
+    record = play(RunConfig(world=world, controller="frontier", time_limit_s=seconds),
+                  observers=[rec])
+    return record, rec.frames, controller

@@ -4,7 +4,7 @@ import math
 
 import numpy as np
 import pytest
-from arenas import Recorder, box, walls
+from arenas import Recorder, box, explore, walls
 
 from turtlescout.contest.runner import RunConfig, play
 from turtlescout.msgs import OccupancyGrid
@@ -15,17 +15,6 @@ from turtlescout.robot.planning.info_gain import fov_gains, ray_gains
 from turtlescout.robot.planning.travel_time import TravelTimes
 from turtlescout.robot.planning.viewpoints import ViewpointParams, candidate_cells, rank_viewpoints
 from turtlescout.world.model import Pose2D, World
-
-
-def explore(world, seconds, monkeypatch):
-    import turtlescout.contest.runner as runner
-
-    controller = Frontier()
-    monkeypatch.setattr(runner, "load_controller", lambda spec: controller)
-    rec = Recorder()
-    record = play(RunConfig(world=world, controller="frontier", time_limit_s=seconds),
-                  observers=[rec])
-    return record, rec.frames, controller
 
 
 def assert_finished_and_still(frames, controller):

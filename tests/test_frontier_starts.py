@@ -5,10 +5,9 @@ import math
 
 import numpy as np
 import pytest
-from arenas import Recorder, box, walls
+from arenas import box, explore, walls
 
 from turtlescout import turtlebot2 as tb
-from turtlescout.contest.runner import RunConfig, play
 from turtlescout.msgs import BumperStates, Observation, OccupancyGrid, Odometry, Pose
 from turtlescout.robot.controllers.base import ControllerInfo
 from turtlescout.robot.controllers.frontier import Frontier, State
@@ -19,17 +18,6 @@ ROOM = 4.0  # m: a 4 x 4 m room keeps these runs short
 
 def cylinder(x, y, r):
     return Obstacle("cylinder", x, y, 0.6, radius=r)
-
-
-def explore(world, seconds, monkeypatch):
-    import turtlescout.contest.runner as runner
-
-    controller = Frontier()
-    monkeypatch.setattr(runner, "load_controller", lambda spec: controller)
-    rec = Recorder()
-    record = play(RunConfig(world=world, controller="frontier", time_limit_s=seconds),
-                  observers=[rec])
-    return record, rec.frames, controller
 
 
 def assert_explored_with_proof(record, frames, controller):
@@ -90,11 +78,12 @@ def test_explores_from_a_corner_facing_it(monkeypatch):
 
 def test_explores_from_a_start_touching_a_low_wall(monkeypatch):
     brick = box(0.5, 0.0, 0.15, 1.5, h=0.2, name="brick")
-    world = World((*walls(ROOM, ROOM), brick), Pose2D(0.5 - 0.075 - tb.BASE_RADIUS, 0.0, 0.0),
-                  name="touching a brick")
+    partition = box(-0.8, -0.4, 0.15, 3.2)  # hides the west of the room: it must travel
+    world = World((*walls(ROOM, ROOM), brick, partition),
+                  Pose2D(0.5 - 0.075 - tb.BASE_RADIUS, 0.0, 0.0), name="touching a brick")
     record, frames, controller = explore(world, 400.0, monkeypatch)
     assert_explored_with_proof(record, frames, controller)
-    assert record.metrics["path_length_m"] > 1.0  # it got away from the brick
+    assert min(f.truth.x for f in frames) < -0.8  # it went round the partition
 
 
 # -- the proof of "finished", planned on hand-made maps -----------------------------------
