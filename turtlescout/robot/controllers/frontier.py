@@ -5,8 +5,9 @@ map, 360° scans only where they reveal something, and a stuck function.
 
 States::
 
-    [BLIND_BACKOFF] ──> SCOUT ──> PLAN         a run starts by looking around; backing
-                                               off first when the scan sees nothing
+    [BLIND_BACKOFF] ──> SCOUT ──> PLAN         a run starts by looking around, backing
+                                               off first when the scan may face something
+                                               inside its 0.45 m blind zone
     PLAN ──> TRAVEL ──> LOOK ──> PLAN ...      FINISHED when no view is worth it
       └─────────────────> LOOK (view from here)
     any ──bump──> BACKOFF ──> PLAN             (the bump point joins the costmap)
@@ -18,10 +19,12 @@ once a second, switching goal only when another is clearly better (hysteresis); 
 turns in place rather than drive ahead while a mapped obstacle lies in the strip its
 body would sweep. Blacklisted places expire once the map around them changes.
 
-"Finished" needs proof: no view is worth a visit on the full-margin costmap, nor on
-one with only the bare robot radius as margin (a goal found there is then travelled
-to with those margins, slowly), and the robot has spun a full turn where it stands.
-Travel times use the speeds the governor will really allow (``ControllerInfo.governor``).
+"Finished" needs proof: the robot has spun a full turn where it stands, and no view
+is worth a visit on the full-margin costmap, nor on one with only the bare robot radius
+as margin (a goal found there is travelled to with those margins). Boxed in by unknown
+cells (a corner whose room lies beyond the scan's range), it plans as if they were
+free. Travel times use the speeds the governor will really allow
+(``ControllerInfo.governor``).
 """
 
 from __future__ import annotations
