@@ -20,8 +20,9 @@ turns in place rather than drive ahead while a mapped obstacle lies in the strip
 body would sweep. Blacklisted places expire once the map around them changes.
 
 "Finished" needs proof: the robot has spun a full turn where it stands, and no view
-is worth a visit on the full-margin costmap, nor on one with only the bare robot radius
-as margin (a goal found there is travelled to with those margins). Boxed in by unknown
+is worth a visit on the full-margin costmap, nor on one with bare margins (the robot
+radius from wherever an obstacle cell's surface may be; a goal found there is
+travelled to with those margins). Boxed in by unknown
 cells (a corner whose room lies beyond the scan's range), it plans as if they were
 free. Travel times use the speeds the governor will really allow
 (``ControllerInfo.governor``).
@@ -70,12 +71,13 @@ class FrontierParams:
     poor_look_fraction: float = 0.25  # a look revealing less than this of its promise
     look_timeout_s: float = 15.0
     # No driving ahead while a mapped obstacle is in the corridor the disk would sweep.
-    # Wall ends map short by a cell or two, so the strip is as wide as the inflation.
+    # Wall ends map short by a cell or two, so the strip is about as wide as the inflation.
     swept_half_width: float = tb.BASE_RADIUS + 0.07
     swept_length: float = tb.BASE_RADIUS + 0.10
-    # Bare margins: the robot radius plus half a cell from obstacle cell centres, so
-    # at least the bare radius from the cell's edge; the swept strip shrinks to match.
-    bare_inflation: float = tb.BASE_RADIUS + 0.025
+    # Bare margins: the robot radius from wherever an obstacle cell's surface may be
+    # (half a cell's diagonal, 3.5 cm, from its centre) give or take the SLAM's 1.5 cm;
+    # the swept strip shrinks to match.
+    bare_inflation: float = tb.BASE_RADIUS + 0.035 + 0.015
     bare_unknown_clearance: float = tb.BASE_RADIUS
     bare_swept_half_width: float = tb.BASE_RADIUS + 0.02
     # Start: back off while the scan may face a blind-zone obstacle (see
@@ -83,7 +85,10 @@ class FrontierParams:
     blind_clearance: float = 0.1
     blind_cone: float = math.radians(5.0)
     blind_backoff_speed: float = 0.05
-    blind_backoff_max_m: float = 0.3
+    blind_backoff_max_m: float = 0.2  # nothing seen, or something at the body: far enough
+    # to see a face 0.2 m ahead of the centre
+    ambiguous_backoff_max_m: float = 0.08  # only the beams straight ahead NaN (too near
+    # or too far): a short way, as what is behind is unseen
     blind_backoff_s: float = 8.0
     looked_radius: float = 0.3  # a full spin within this counts as looked "from here"
     # Boxed in by the unknown (bare margins reach less than this): plan as if unknown
@@ -133,6 +138,7 @@ class Frontier:
         self.state = State.SCOUT
         self.status = State.SCOUT.value
         self._started = False
+        self._blind_start = False  # the scan saw nothing, or something at the body
         self._tier = "full"  # the margins the current goal was found with
         self._optimistic = 0  # optimistic plans in a row
         self.spins: list[tuple[float, float]] = []  # where full spins were completed
@@ -242,6 +248,7 @@ class Frontier:
             self._start_xy = (obs.odom.x, obs.odom.y)
             self._reset_spin()
             if self._too_near_to_look(obs):
+                self._blind_start = self._sees_nothing_or_near(obs)
                 self._enter(State.BLIND_BACKOFF, now)
             else:
                 self._enter(State.SCOUT, now)
@@ -264,7 +271,8 @@ class Frontier:
         """Back off slowly until the scan sees something, a short way at most."""
         p = self.params
         backed = math.dist(self._start_xy, (obs.odom.x, obs.odom.y))
-        if (not self._too_near_to_look(obs) and backed > 0.05) or backed >= p.blind_backoff_max_m \
+        limit = p.blind_backoff_max_m if self._blind_start else p.ambiguous_backoff_max_m
+        if (not self._too_near_to_look(obs) and backed > 0.05) or backed >= limit \
                 or obs.time - self._since > p.blind_backoff_s:
             self._reset_spin()
             self._enter(State.SCOUT, obs.time)
@@ -279,14 +287,16 @@ class Frontier:
         ``blind_cone`` of straight ahead is NaN: too near or too far, and only backing
         off tells which.
         """
-        if obs.scan is None:
-            return True
-        r = obs.scan.ranges
-        ok = np.isfinite(r)
-        if not ok.any() or scan_clearance(obs.scan) < self.params.blind_clearance:
+        if self._sees_nothing_or_near(obs):
             return True
         ahead = np.abs(obs.scan.angles) <= self.params.blind_cone
-        return not ok[ahead].any()
+        return not np.isfinite(obs.scan.ranges[ahead]).any()
+
+    def _sees_nothing_or_near(self, obs: Observation) -> bool:
+        """No beam returns, or a return (or a NaN run beside a near one) is at the body."""
+        if obs.scan is None or not np.isfinite(obs.scan.ranges).any():
+            return True
+        return scan_clearance(obs.scan) < self.params.blind_clearance
 
     def _do_scout(self, obs: Observation) -> Twist:
         """A full turn on the spot before the first plan."""

@@ -23,7 +23,9 @@ from turtlescout.msgs import OccupancyGrid
 class CostmapParams:
     """Distances in metres from the robot centre to the nearest obstacle cell centre."""
 
-    inflation: float = tb.BASE_RADIUS + 0.07  # closer is lethal
+    # Closer is lethal. 8 cm: thin wall ends seen edge-on map a cell short, and the
+    # SLAM's pose is off by 1-3 cm.
+    inflation: float = tb.BASE_RADIUS + 0.08
     unknown_clearance: float = tb.BASE_RADIUS + 0.05
     slow_within: float = tb.BASE_RADIUS + tb.NEAR_CLEARANCE + 0.15  # governor zone
     fast_speed: float = tb.MAX_SPEED
