@@ -333,6 +333,9 @@ class Frontier:
         now = obs.time
         self._tier = "full"
         cm, times, ranked = self._plan(obs)
+        if times.start == (-1, -1):  # inside the full inflation (in a narrow passage, say)
+            self._tier = "bare"
+            cm, times, ranked = self._plan(obs, "bare")
         if times.start == (-1, -1):  # boxed in by the inflation: get out first
             self._enter(State.RECOVER, now, "recover: inside the inflation")
             return self._do_recover(obs)
@@ -343,14 +346,14 @@ class Frontier:
             del self.bumps[start:start + 13]
             self.bumps.append(contact)
             self._last_bump = None
-            cm, times, ranked = self._plan(obs)
+            cm, times, ranked = self._plan(obs, self._tier)
         if not ranked and not self._looked_here(obs):
             # Never done without a full look around from where the robot stands.
             x, y, yaw = self._pose(obs)
             self.goal = Viewpoint(x, y, times.start, yaw, True, 0.0, 0.0, 0.0)
             self._start_look(now)
             return self._do_look(obs)
-        if not ranked:  # the proof: not even with the bare robot radius as margin
+        if not ranked and self._tier == "full":  # the proof: not even with bare margins
             cm, times, ranked = self._plan(obs, "bare")
             self._tier = "bare"
         reachable = np.count_nonzero(np.isfinite(times.seconds))
@@ -360,9 +363,9 @@ class Frontier:
             # Boxed in by the unknown: head into it, slowly, looking ahead.
             cm, times, ranked = self._plan(obs, "optimistic")
             self._tier = "optimistic"
+            reachable = np.count_nonzero(np.isfinite(times.seconds))
             if ranked:
                 self._optimistic += 1
-                reachable = np.count_nonzero(np.isfinite(times.seconds))
         elif ranked or reach_m2 >= self.params.boxed_in_m2:
             self._optimistic = 0
         if (not ranked and reachable < 0.25 * np.count_nonzero(cm.traversable)
