@@ -19,8 +19,8 @@ import statistics
 from concurrent.futures import ProcessPoolExecutor
 from pathlib import Path
 
+from turtlescout import play
 from turtlescout.bench.jobs import parse_seed_range
-from turtlescout.contest.runner import RunConfig, play
 from turtlescout.world.generator import generate_arena
 
 KEYS = ("coverage", "t90_s", "t95_s", "t99_s", "speed_violation_s", "visible_collisions",
@@ -34,13 +34,10 @@ def seeds(text: str) -> list[int]:
 
 def one(job: tuple[int, str, str | None, str, float]) -> dict:
     seed, controller, mapper, noise, limit = job
-    config = RunConfig(world=generate_arena(seed), controller=controller,
-                       odometry_noise=noise, time_limit_s=limit)
-    if mapper:
-        config.mapper = mapper
-    rec = play(config)
-    return {"arena": seed, "controller": controller,
-            **{k: rec.metrics.get(k) for k in KEYS}}
+    options = {"mapper": mapper} if mapper else {}
+    metrics = play(generate_arena(seed), controller, odometry_noise=noise, time_limit_s=limit,
+                   **options).metrics
+    return {"arena": seed, "controller": controller, **{k: metrics.get(k) for k in KEYS}}
 
 
 def median_time(values) -> float:

@@ -14,8 +14,8 @@ import argparse
 import statistics
 import time
 
+from turtlescout import play
 from turtlescout.bench.jobs import parse_seed_range
-from turtlescout.contest.runner import RunConfig, play
 from turtlescout.world.generator import generate_arena
 
 
@@ -35,8 +35,8 @@ def main() -> None:
     for seed in args.seeds:
         world = generate_arena(seed)
         t0 = time.perf_counter()
-        rec = play(RunConfig(world=world, controller=args.controller, mapper=args.mapper,
-                             odometry_noise=args.odometry_noise, time_limit_s=args.time_limit))
+        rec = play(world, args.controller, args.mapper, odometry_noise=args.odometry_noise,
+                   time_limit_s=args.time_limit).record
         wall = time.perf_counter() - t0
         factor = rec.sim_time_s / wall
         factors.append(factor)

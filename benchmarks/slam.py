@@ -40,10 +40,9 @@ from concurrent.futures import ProcessPoolExecutor
 
 import numpy as np
 
+from turtlescout import play
 from turtlescout import turtlebot2 as tb
 from turtlescout.bench.jobs import parse_seed_range
-from turtlescout.contest.runner import RunConfig, play
-from turtlescout.robot.mapping import base as mapping_base
 from turtlescout.robot.mapping.gmapping import (
     TURTLEBOT_PARTICLES,
     GMappingMapper,
@@ -57,10 +56,16 @@ from turtlescout.world.model import Obstacle, Pose2D, World
 MAPPERS = ("odometry", "gmapping")
 # gmapping as before the odometry's covariance reached it: no heading prior
 NO_YAW_PRIOR = "gmapping-no-yaw-prior"
-mapping_base.MAPPERS.setdefault(
-    NO_YAW_PRIOR,
-    lambda seed: GMappingMapper(GMappingParams(odometry_yaw_prior=False), seed=seed),
-)
+
+
+class NoYawPriorGMapping(GMappingMapper):
+    """gmapping without the odometry's heading prior."""
+
+    def __init__(self, seed: int = 0):
+        super().__init__(GMappingParams(odometry_yaw_prior=False), seed=seed)
+
+
+MAPPER_SPECS = {NO_YAW_PRIOR: NoYawPriorGMapping}  # other names are built-in mappers
 
 
 def seed_range(text: str) -> list[int]:
@@ -151,9 +156,8 @@ def corridor_worlds() -> list[World]:
 
 def one(job: tuple[str, World, str, str, str, float]) -> dict:
     label, world, mapper, controller, noise, limit = job
-    rec = play(RunConfig(world=world, controller=controller, mapper=mapper,
-                         odometry_noise=noise, time_limit_s=limit))
-    m = rec.metrics
+    m = play(world, controller, MAPPER_SPECS.get(mapper, mapper), odometry_noise=noise,
+             time_limit_s=limit).metrics
     return {
         "arena": label, "mapper": mapper, "status": m["status"],
         "map_accuracy": m["map_accuracy"], "coverage": m["coverage"],
@@ -211,11 +215,9 @@ class _Recorder(GMappingMapper):
 
 
 def record_stream(args) -> list:
-    mapping_base.MAPPERS["_record"] = lambda seed: _Recorder(seed=seed)
     _Recorder.stream = []
-    play(RunConfig(world=generate_arena(args.seeds[0]), controller=args.controller,
-                   mapper="_record", odometry_noise=args.odometry_noise,
-                   time_limit_s=args.time_limit))
+    play(generate_arena(args.seeds[0]), args.controller, _Recorder(seed=0),
+         odometry_noise=args.odometry_noise, time_limit_s=args.time_limit)
     return _Recorder.stream
 
 

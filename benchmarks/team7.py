@@ -13,8 +13,8 @@ import math
 import statistics
 from concurrent.futures import ProcessPoolExecutor
 
+from turtlescout import play
 from turtlescout.bench.jobs import parse_seed_range
-from turtlescout.contest.runner import RunConfig, play
 from turtlescout.world.generator import generate_arena
 
 KEYS = ("coverage", "t90_s", "speed_violation_s", "visible_collisions", "invisible_bumps",
@@ -28,9 +28,9 @@ def seeds(text: str) -> list[int]:
 
 def one(job: tuple[int, str, str, str, float]) -> dict:
     seed, controller, mapper, noise, limit = job
-    rec = play(RunConfig(world=generate_arena(seed), controller=controller, mapper=mapper,
-                         odometry_noise=noise, time_limit_s=limit))
-    return {"arena": seed, **{k: rec.metrics[k] for k in KEYS}}
+    metrics = play(generate_arena(seed), controller, mapper, odometry_noise=noise,
+                   time_limit_s=limit).metrics
+    return {"arena": seed, **{k: metrics[k] for k in KEYS}}
 
 
 def median_time(values) -> float:

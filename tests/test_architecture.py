@@ -1,4 +1,5 @@
-"""The robot stack sees only messages: never the simulator, never ground truth."""
+"""The house rules: one-way layers, no import circles, and a robot stack that sees only
+messages (never the simulator, never ground truth)."""
 
 import ast
 import subprocess
@@ -10,37 +11,129 @@ import turtlescout
 PACKAGE = Path(turtlescout.__file__).parent
 FORBIDDEN = ("turtlescout.sim", "turtlescout.world", "turtlescout.contest", "mujoco")
 
+BASE = ("errors", "turtlebot2", "geometry")
+# What each layer may import from the package, besides itself. Data flows one way:
+# world -> sim -> msgs -> robot -> contest -> outputs; the API, bench, the Gymnasium
+# environment and the CLI call play().
+ALLOWED = {
+    "errors": (),
+    "turtlebot2": (),
+    "geometry": (),
+    "msgs": BASE,
+    "world": BASE,
+    "sim": (*BASE, "world", "msgs"),
+    "robot": (*BASE, "msgs"),
+    "contest": (*BASE, "world", "sim", "msgs", "robot"),
+    "outputs": (*BASE, "world", "msgs", "contest"),
+    "api": (*BASE, "world", "sim", "msgs", "robot", "contest", "outputs"),
+    "bench": (*BASE, "world", "sim", "msgs", "robot", "contest", "outputs", "api"),
+    "gym": (*BASE, "world", "sim", "msgs", "robot", "contest", "outputs", "api"),
+    "commands": (*BASE, "world", "sim", "msgs", "robot", "contest", "outputs", "api", "bench"),
+    "cli": ("errors", "commands"),
+}
 
-def _imports(path: Path) -> set[str]:
+
+def _module_name(path: Path) -> str:
+    parts = path.relative_to(PACKAGE.parent).with_suffix("").parts
+    return ".".join(parts).removesuffix(".__init__")
+
+
+def _imports(path: Path, top_level_only: bool = False) -> set[str]:
+    """Modules imported by a file (``from a import b`` gives ``a`` and ``a.b``)."""
+    tree = ast.parse(path.read_text())
+    nodes = tree.body if top_level_only else list(ast.walk(tree))
+    if top_level_only:  # top-level statements, outside ``if TYPE_CHECKING:`` blocks
+        nodes = [n for n in nodes if isinstance(n, ast.Import | ast.ImportFrom)]
     names = set()
-    for node in ast.walk(ast.parse(path.read_text())):
+    for node in nodes:
         if isinstance(node, ast.Import):
             names.update(alias.name for alias in node.names)
         elif isinstance(node, ast.ImportFrom) and node.module:
             names.add(node.module)
+            names.update(f"{node.module}.{alias.name}" for alias in node.names)
     return names
+
+
+def _layer(module: str) -> str:
+    return module.split(".")[1]
+
+
+def _package_modules() -> list[Path]:
+    return sorted(p for p in PACKAGE.rglob("*.py") if p != PACKAGE / "__init__.py")
+
+
+def test_every_module_imports_only_the_layers_below_it():
+    offenders = []
+    for path in _package_modules():
+        layer = _layer(_module_name(path))
+        assert layer in ALLOWED, f"{path.relative_to(PACKAGE)}: a new layer? add it to ALLOWED"
+        for name in _imports(path):
+            if name.startswith("turtlescout.") and name.count(".") >= 1:
+                other = _layer(name)
+                if other != layer and other not in ALLOWED[layer]:
+                    offenders.append(f"{path.relative_to(PACKAGE)} ({layer}) imports {name}")
+    assert not offenders, "\n".join(offenders)
+
+
+def find_cycle(graph: dict[str, set[str]]) -> list[str] | None:
+    """A path ``a -> ... -> a`` in ``graph`` (node -> successors), or None."""
+    state: dict[str, int] = {}  # 1: on the current path, 2: done
+
+    def visit(m: str, path: list[str]) -> list[str] | None:
+        state[m] = 1
+        for n in sorted(graph.get(m, ())):
+            if state.get(n) == 1:
+                return [*path, m, n]
+            if n not in state and (cycle := visit(n, [*path, m])):
+                return cycle
+        state[m] = 2
+        return None
+
+    for m in sorted(graph):
+        if m not in state and (cycle := visit(m, [])):
+            return cycle
+    return None
+
+
+def test_no_import_circle_between_modules():
+    modules = {_module_name(p): p for p in _package_modules()}
+    graph = {
+        m: {n for n in _imports(p, top_level_only=True) if n in modules and n != m}
+        for m, p in modules.items()
+    }
+    cycle = find_cycle(graph)
+    assert cycle is None, " -> ".join(cycle)
+
+
+def test_run_records_import_nothing_else_of_the_package():
+    code = (
+        "import sys, turtlescout.contest.records\n"
+        "print(sorted(m for m in sys.modules if m.startswith('turtlescout')))\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True).stdout
+    assert eval(out) == ["turtlescout", "turtlescout.contest", "turtlescout.contest.records"]
 
 
 def _robot_modules() -> list[Path]:
     return [*sorted((PACKAGE / "robot").rglob("*.py")), PACKAGE / "msgs.py"]
 
 
-def test_robot_stack_source_never_imports_simulator_or_ground_truth():
+def test_robot_stack_imports_only_messages_constants_errors_and_geometry():
+    allowed = ("turtlescout.robot", "turtlescout.msgs", "turtlescout.turtlebot2",
+               "turtlescout.errors", "turtlescout.geometry")
     offenders = {
         f"{path.relative_to(PACKAGE)} imports {name}"
         for path in _robot_modules()
         for name in _imports(path)
-        if name.startswith(FORBIDDEN)
+        if (name.startswith("turtlescout.") and not name.startswith(allowed))
+        or name.startswith("mujoco")
     }
     assert not offenders
 
 
 def test_robot_stack_loads_without_simulator_or_world():
-    modules = [
-        "turtlescout." + ".".join(p.relative_to(PACKAGE).with_suffix("").parts)
-        for p in _robot_modules()
-    ]
-    modules = [m.removesuffix(".__init__") for m in modules]
+    modules = [_module_name(p) for p in _robot_modules()]
     code = (
         "import importlib, sys\n"
         f"for m in {modules!r}: importlib.import_module(m)\n"
@@ -55,10 +148,13 @@ def test_robot_stack_loads_without_simulator_or_world():
     assert proc.returncode == 0, proc.stdout + proc.stderr
 
 
-def test_the_guard_would_catch_a_forbidden_import(tmp_path):
+def test_the_guards_would_catch_a_forbidden_import_and_a_circle(tmp_path):
     bad = tmp_path / "cheat.py"
     bad.write_text("from turtlescout.sim.simulator import Simulator\nimport mujoco\n")
-    assert {n for n in _imports(bad) if n.startswith(FORBIDDEN)} == {
+    assert {n for n in _imports(bad) if n.startswith(FORBIDDEN)} >= {
         "turtlescout.sim.simulator",
         "mujoco",
     }
+    assert "turtlescout.sim.simulator.Simulator" in _imports(bad, top_level_only=True)
+    assert find_cycle({"a": {"b"}, "b": {"c"}, "c": {"a"}}) == ["a", "b", "c", "a"]
+    assert find_cycle({"a": {"b", "c"}, "b": {"c"}, "c": set()}) is None

@@ -14,7 +14,6 @@ import time
 from pathlib import Path
 
 import pytest
-from procs import sigint_default
 
 from turtlescout.bench.jobs import (
     cross_product,
@@ -150,8 +149,7 @@ def test_sigterm_midway_then_rerun_finishes_the_rest(tmp_path, slow_bots):
             "--time-limit", "10", "--workers", "2", "--out", str(out)]
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(slow_bots), str(TESTS)])}
     proc = subprocess.Popen([sys.executable, "-m", "turtlescout.cli", "bench", *argv, "--quiet"],
-                            env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            preexec_fn=sigint_default)
+                            env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     results = out / "results.jsonl"
     deadline = time.monotonic() + 120
     while time.monotonic() < deadline and not (results.exists() and results.read_text()):
@@ -304,10 +302,10 @@ def test_summary_splits_swept_settings_and_unreached_times():
         (["--arena-seeds", "0", "--controllers", "wander,nosuch"],
          "--controllers: unknown controller 'nosuch'"),
         (["--arena-seeds", "0", "--controllers", "nosuch_module_xyz:Foo"],
-         "cannot import module"),
+         "cannot import controller module"),
         (["--arena-seeds", "0", "--mapper", "nosuch"], "--mapper: unknown mapper 'nosuch'"),
         (["--arena-seeds", "0", "--odometry-noise", "gazebo,wobbly"],
-         "--odometry-noise: unknown profile 'wobbly'"),
+         "--odometry-noise: unknown odometry noise profile 'wobbly'"),
         (["--controllers", "wander"], "give at least one arena"),
         (["--arena-seeds", "0", "--workers", "2", "--scheduler", "tcp://127.0.0.1:1"],
          "--workers: not used with --scheduler"),

@@ -10,7 +10,6 @@ import time
 from pathlib import Path
 
 import pytest
-from procs import sigint_default
 
 from turtlescout.cli import main
 from turtlescout.outputs.mapfiles import read_ros_map
@@ -95,7 +94,7 @@ def test_faulty_controller_still_yields_all_outputs(tmp_path, capsys, sample_con
     ("argv", "message"),
     [
         (["run", "--controller", "nosuch"], "--controller: unknown controller 'nosuch'"),
-        (["run", "--controller", "nosuch_module_xyz:Foo"], "cannot import module"),
+        (["run", "--controller", "nosuch_module_xyz:Foo"], "cannot import controller module"),
         (["run", "--controller", "sample_controllers:Missing"], "has no class 'Missing'"),
         (["run", "--mapper", "nosuch"], "--mapper: unknown mapper 'nosuch'"),
         (["run", "--world", "missing.yaml"], "missing.yaml: file not found"),
@@ -149,8 +148,7 @@ def test_bad_world_files_exit_2(text, message, tmp_path, capsys, monkeypatch):
 def _cli(*args, **kwargs):
     env = {**os.environ, "PYTHONPATH": str(TESTS)}
     return subprocess.Popen([sys.executable, "-m", "turtlescout.cli", *args], env=env,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                            preexec_fn=sigint_default, **kwargs)
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, **kwargs)
 
 
 def test_bad_input_prints_no_traceback(tmp_path):

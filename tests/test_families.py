@@ -23,9 +23,9 @@ from turtlescout.turtlebot2 import BASE_RADIUS, SCAN_HEIGHT
 from turtlescout.world.families import DEFAULT_FAMILY, FAMILIES
 from turtlescout.world.files import load_world, save_world, world_to_dict
 from turtlescout.world.generator import generate_arena, reachable_fraction
-from turtlescout.world.geometry import min_signed_distance, signed_distance
 from turtlescout.world.model import Obstacle, Pose2D, World
 from turtlescout.world.raster import TruthRaster
+from turtlescout.world.shapes import min_signed_distance, signed_distance
 
 SEEDS = range(3000, 3012)
 BOUNDARY = ("wall-south", "wall-north", "wall-west", "wall-east")
@@ -191,7 +191,7 @@ def test_rounding_start_and_reach(arenas, family):
 
 
 def test_unknown_family():
-    with pytest.raises(InputError, match=r"--family: unknown family 'nosuch' \(known: classic, "):
+    with pytest.raises(InputError, match=r"^unknown family 'nosuch' \(known: classic, "):
         generate_arena(0, "nosuch")
 
 

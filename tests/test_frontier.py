@@ -4,13 +4,13 @@ import math
 
 import numpy as np
 import pytest
-from arenas import Recorder, box, explore, walls
+from scipy import ndimage
 
-from turtlescout.contest.runner import RunConfig, play
+from turtlescout import play
 from turtlescout.msgs import OccupancyGrid
 from turtlescout.robot.controllers.frontier import Frontier, State
 from turtlescout.robot.planning.costmap import build_costmap
-from turtlescout.robot.planning.frontiers import find_frontiers
+from turtlescout.robot.planning.frontiers import frontier_clusters
 from turtlescout.robot.planning.info_gain import fov_gains, ray_gains
 from turtlescout.robot.planning.travel_time import TravelTimes
 from turtlescout.robot.planning.viewpoints import ViewpointParams, candidate_cells, rank_viewpoints
@@ -35,8 +35,9 @@ def test_frontiers_are_free_cells_next_to_unknown_and_tiny_ones_are_dropped():
     data = np.full((40, 40), -1, dtype=np.int8)
     data[10:30, 10:30] = 0
     data[0, 0] = 0  # a lone free cell: a frontier of one cell
-    fronts = find_frontiers(grid_of(data), min_size=3)
-    assert len(fronts) == 1 and fronts[0].size == 4 * 20 - 4
+    mask = frontier_clusters(data, min_size=3)
+    _, clusters = ndimage.label(mask, structure=np.ones((3, 3), dtype=bool))
+    assert clusters == 1 and np.count_nonzero(mask) == 4 * 20 - 4 and not mask[0, 0]
 
 
 def test_information_gain_is_the_unknown_area_in_view():
@@ -127,51 +128,54 @@ def test_no_driving_ahead_while_a_mapped_obstacle_is_in_the_swept_strip():
 # -- explore_lite's failures --------------------------------------------------------------------
 
 
-def test_does_not_chase_a_frontier_behind_a_gap_narrower_than_the_robot(monkeypatch):
+def test_does_not_chase_a_frontier_behind_a_gap_narrower_than_the_robot(rooms):
+    box, walls, explore = rooms.box, rooms.walls, rooms.explore
     # A divider at x = 1 with a 0.3 m gap (the robot is 0.356 m wide); space behind it.
     divider = (box(1.0, 1.575, 0.16, 2.85), box(1.0, -1.575, 0.16, 2.85))
     world = World((*walls(), *divider), Pose2D(-1.5, 0.5, 0.0), name="narrow gap")
-    record, frames, controller = explore(world, 300.0, monkeypatch)
+    record, frames, controller = explore(world, 300.0)
     assert all(f.truth.x < 1.0 for f in frames)  # never squeezed into the gap
     assert record.metrics["visible_collisions"] == 0
     assert_finished_and_still(frames, controller)
 
 
-def test_explores_what_is_behind_a_narrow_field_of_view_start(monkeypatch):
+def test_explores_what_is_behind_a_narrow_field_of_view_start(rooms):
+    walls, explore = rooms.walls, rooms.explore
     # Facing a wall 0.6 m ahead, the whole arena behind the robot.
     world = World((*walls(),), Pose2D(2.3, 0.0, 0.0), name="facing the wall")
-    record, frames, controller = explore(world, 200.0, monkeypatch)
+    record, frames, controller = explore(world, 200.0)
     assert record.metrics["coverage"] > 0.99
     assert_finished_and_still(frames, controller)
 
 
-class GoalLog(Recorder):
-    """Records (time, goal position, controller state) at every step."""
+class GoalLog:
+    """A run observer recording (time, goal position, controller state) at every step."""
 
     def __init__(self, controller):
-        super().__init__()
         self.controller = controller
         self.goals = []
 
+    def on_start(self, config):
+        pass
+
+    def on_end(self, record):
+        pass
+
     def on_step(self, frame):
-        super().on_step(frame)
         g = self.controller.goal
         self.goals.append((frame.time, None if g is None else (g.x, g.y),
                            self.controller.state))
 
 
-def test_goal_does_not_flip_flop_between_two_equal_frontiers(monkeypatch):
+def test_goal_does_not_flip_flop_between_two_equal_frontiers(rooms):
+    box, walls = rooms.box, rooms.walls
     # Two identical rooms left and right of a central hall, entered through doors.
-    import turtlescout.contest.runner as runner
-
     side_walls = (box(-1.5, 1.5, 0.16, 3.0), box(-1.5, -1.9, 0.16, 2.2),
                   box(1.5, 1.5, 0.16, 3.0), box(1.5, -1.9, 0.16, 2.2))
     world = World((*walls(), *side_walls), Pose2D(0.0, -2.0, math.pi / 2), name="twins")
     controller = Frontier()
-    monkeypatch.setattr(runner, "load_controller", lambda spec: controller)
     log = GoalLog(controller)
-    record = play(RunConfig(world=world, controller="frontier", time_limit_s=300.0),
-                  observers=[log])
+    record = play(world, controller, time_limit_s=300.0, observers=[log]).record
     # Goal changes made while still travelling to the previous goal, to one far away:
     abandoned = []
     for (_, g0, s0), (_, g1, _) in zip(log.goals, log.goals[1:], strict=False):
@@ -185,7 +189,8 @@ def test_goal_does_not_flip_flop_between_two_equal_frontiers(monkeypatch):
     assert record.metrics["coverage"] > 0.97
 
 
-def test_low_wall_across_a_passage_is_bumped_marked_and_planned_around(monkeypatch):
+def test_low_wall_across_a_passage_is_bumped_marked_and_planned_around(rooms):
+    box, walls, explore = rooms.box, rooms.walls, rooms.explore
     # A tall divider at x = 0 with two doors; a low brick wall closes the upper one. Behind
     # it, a second wall at x = 1.2 hides the far strip, which can only be seen from inside.
     divider = (box(0.0, 2.4, 0.16, 1.2), box(0.0, 0.0, 0.16, 2.4), box(0.0, -2.4, 0.16, 1.2))
@@ -193,7 +198,7 @@ def test_low_wall_across_a_passage_is_bumped_marked_and_planned_around(monkeypat
     brick = box(0.0, 1.5, 0.2, 0.6, h=0.2, name="brick")
     world = World((*walls(), *divider, *hiding, brick), Pose2D(-1.8, 1.5, 0.0),
                   name="low door")
-    record, frames, controller = explore(world, 600.0, monkeypatch)
+    record, frames, controller = explore(world, 600.0)
     m = record.metrics
     assert 1 <= m["invisible_bumps"] <= 3
     assert any(f.truth.x > 0.3 for f in frames)  # went through, by the open door

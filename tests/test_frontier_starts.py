@@ -5,10 +5,9 @@ import math
 
 import numpy as np
 import pytest
-from arenas import box, explore, walls
 
 from turtlescout import turtlebot2 as tb
-from turtlescout.msgs import BumperStates, Observation, OccupancyGrid, Odometry, Pose
+from turtlescout.msgs import BumperStates, Observation, OccupancyGrid, Odometry
 from turtlescout.robot.controllers.base import ControllerInfo
 from turtlescout.robot.controllers.frontier import Frontier, State
 from turtlescout.world.model import Obstacle, Pose2D, World
@@ -40,48 +39,59 @@ def facing(obstacle_surface_x: float, distance: float, y: float = 0.5) -> Pose2D
 
 
 HALF = ROOM / 2
-STARTS = {
-    "wall 0.2 m": (walls(ROOM, ROOM), facing(HALF, 0.2)),
-    "wall 0.4 m": (walls(ROOM, ROOM), facing(HALF, 0.4)),
-    "block 0.2 m": ((*walls(ROOM, ROOM), box(0.0, 0.0, 0.3, 0.3)), facing(-0.15, 0.2, 0.0)),
-    "block 0.4 m": ((*walls(ROOM, ROOM), box(0.0, 0.0, 0.3, 0.3)), facing(-0.15, 0.4, 0.0)),
-    "cylinder 0.2 m": ((*walls(ROOM, ROOM), cylinder(0.5, 0.5, 0.2)), facing(0.3, 0.2)),
-    "cylinder 0.3 m": ((*walls(ROOM, ROOM), cylinder(0.5, 0.5, 0.2)), facing(0.3, 0.3)),
-}
+STARTS = ("wall 0.2 m", "wall 0.4 m", "block 0.2 m", "block 0.4 m", "cylinder 0.2 m",
+          "cylinder 0.3 m")
 
 
-@pytest.mark.parametrize("name", list(STARTS))
-def test_explores_from_a_start_facing_an_obstacle_in_the_blind_zone(name, monkeypatch):
-    obstacles, start = STARTS[name]
+def blind_zone_start(name, rooms) -> tuple[tuple, Pose2D]:
+    """The obstacles and start of one of :data:`STARTS`."""
+    walls, box = rooms.walls(ROOM, ROOM), rooms.box
+    return {
+        "wall 0.2 m": (walls, facing(HALF, 0.2)),
+        "wall 0.4 m": (walls, facing(HALF, 0.4)),
+        "block 0.2 m": ((*walls, box(0.0, 0.0, 0.3, 0.3)), facing(-0.15, 0.2, 0.0)),
+        "block 0.4 m": ((*walls, box(0.0, 0.0, 0.3, 0.3)), facing(-0.15, 0.4, 0.0)),
+        "cylinder 0.2 m": ((*walls, cylinder(0.5, 0.5, 0.2)), facing(0.3, 0.2)),
+        "cylinder 0.3 m": ((*walls, cylinder(0.5, 0.5, 0.2)), facing(0.3, 0.3)),
+    }[name]
+
+
+@pytest.mark.parametrize("name", STARTS)
+def test_explores_from_a_start_facing_an_obstacle_in_the_blind_zone(name, rooms):
+    explore = rooms.explore
+    obstacles, start = blind_zone_start(name, rooms)
     world = World(obstacles, start, name=name)
-    record, frames, controller = explore(world, 400.0, monkeypatch)
+    record, frames, controller = explore(world, 400.0)
     assert_explored_with_proof(record, frames, controller)
 
 
-def test_explores_from_the_end_of_a_narrow_dead_end(monkeypatch):
+def test_explores_from_the_end_of_a_narrow_dead_end(rooms):
+    box, walls, explore = rooms.box, rooms.walls, rooms.explore
     # A 0.7 m wide, 1.4 m deep dead end, the robot 0.3 m from its end and facing it.
     dead_end = (box(0.9, 0.425, 1.4, 0.15), box(0.9, -0.425, 1.4, 0.15),
                 box(1.675, 0.0, 0.15, 1.0))
     world = World((*walls(ROOM, ROOM), *dead_end), Pose2D(1.6 - 0.3, 0.0, 0.0),
                   name="dead end")
-    record, frames, controller = explore(world, 500.0, monkeypatch)
+    record, frames, controller = explore(world, 500.0)
     assert frames[0].controller_status == State.BLIND_BACKOFF.value  # the scan saw nothing
     assert_explored_with_proof(record, frames, controller)
 
 
-def test_explores_from_a_corner_facing_it(monkeypatch):
+def test_explores_from_a_corner_facing_it(rooms):
+    walls, explore = rooms.walls, rooms.explore
     world = World(walls(ROOM, ROOM), Pose2D(HALF - 0.3, HALF - 0.3, math.radians(45)),
                   name="corner")
-    record, frames, controller = explore(world, 400.0, monkeypatch)
+    record, frames, controller = explore(world, 400.0)
     assert_explored_with_proof(record, frames, controller)
 
 
-def test_explores_from_a_start_touching_a_low_wall(monkeypatch):
+def test_explores_from_a_start_touching_a_low_wall(rooms):
+    box, walls, explore = rooms.box, rooms.walls, rooms.explore
     brick = box(0.5, 0.0, 0.15, 1.5, h=0.2, name="brick")
     partition = box(-0.8, -0.4, 0.15, 3.2)  # hides the west of the room: it must travel
     world = World((*walls(ROOM, ROOM), brick, partition),
                   Pose2D(0.5 - 0.075 - tb.BASE_RADIUS, 0.0, 0.0), name="touching a brick")
-    record, frames, controller = explore(world, 400.0, monkeypatch)
+    record, frames, controller = explore(world, 400.0)
     assert_explored_with_proof(record, frames, controller)
     assert min(f.truth.x for f in frames) < -0.8  # it went round the partition
 
@@ -92,7 +102,7 @@ def test_explores_from_a_start_touching_a_low_wall(monkeypatch):
 def observe(data: np.ndarray, x: float, y: float, t: float = 20.0) -> Observation:
     grid = OccupancyGrid(t, 0.05, -0.05 * data.shape[1] / 2, -0.05 * data.shape[0] / 2, data,
                          "map")
-    return Observation(t, None, BumperStates(), Odometry(t, x, y, 0.0), grid, Pose(x, y, 0.0))
+    return Observation(t, None, BumperStates(), Odometry(t, x, y, 0.0), grid, Pose2D(x, y, 0.0))
 
 
 def passage_map(width_cells: int) -> np.ndarray:

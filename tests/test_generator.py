@@ -13,9 +13,9 @@ from turtlescout.turtlebot2 import BASE_RADIUS, SCAN_HEIGHT
 from turtlescout.world import generator
 from turtlescout.world.files import load_world, parse_world, save_world, world_to_dict
 from turtlescout.world.generator import generate_arena
-from turtlescout.world.geometry import min_signed_distance
 from turtlescout.world.model import Obstacle, World
 from turtlescout.world.raster import TruthRaster
+from turtlescout.world.shapes import min_signed_distance
 
 SEEDS = range(20)
 BOUNDARY = ("wall-south", "wall-north", "wall-west", "wall-east")

@@ -223,9 +223,6 @@ def test_tracks_the_pose_through_drifting_odometry():
     assert math.hypot(odo[-1][0] - truth[0], odo[-1][1] - truth[1]) > 0.2
     traj = m.trajectory()
     assert traj.shape == (m.stats.updates, 4) and np.all(np.diff(traj[:, 0]) > 0)
-    mo = m.map_to_odom()  # pose = map_to_odom ∘ odom
-    back = compose(np.array([[mo.x, mo.y, mo.yaw]]), np.array(odo[-1]))[0]
-    assert relative(tuple(back), (est.x, est.y, est.yaw)) == pytest.approx(np.zeros(3), abs=1e-9)
 
 
 def test_nan_only_scans_change_nothing():

@@ -2,10 +2,9 @@
 
 import numpy as np
 import pytest
-from arenas import walls
 
+from turtlescout import play
 from turtlescout import turtlebot2 as tb
-from turtlescout.contest.runner import RunConfig, play
 from turtlescout.errors import InputError
 from turtlescout.msgs import (
     BumperStates,
@@ -13,7 +12,6 @@ from turtlescout.msgs import (
     Observation,
     OccupancyGrid,
     Odometry,
-    Pose,
     Twist,
 )
 from turtlescout.robot.safety.governor import GovernorConfig, SpeedGovernor, scan_clearance
@@ -34,7 +32,7 @@ def obs(ranges=3.0, data=None, t=1.0, **bumpers) -> Observation:
     data = free_map() if data is None else data
     grid = OccupancyGrid(t, 0.05, -2.5, -2.5, data, "map")
     return Observation(t, scan(ranges), BumperStates(**bumpers), Odometry(t, 0.0, 0.0, 0.0),
-                       grid, Pose(0.0, 0.0, 0.0))
+                       grid, Pose2D(0.0, 0.0, 0.0))
 
 
 def scan_mode() -> SpeedGovernor:
@@ -87,13 +85,15 @@ def test_strict_mode_assumes_hidden_low_walls_and_stops_at_the_limit():
     assert strict.filter(FAST, obs(t=100.0)) == Twist(0.0, 0.0)
 
 
-def test_an_unknown_governor_mode_is_bad_input():
-    with pytest.raises(InputError, match="--governor: unknown mode 'fast'"):
-        play(RunConfig(world=World(walls(), Pose2D(0, 0, 0)), governor="fast"))
+def test_an_unknown_governor_mode_is_bad_input(rooms):
+    walls = rooms.walls
+    with pytest.raises(InputError, match="unknown governor mode 'fast'"):
+        play(World(walls(), Pose2D(0, 0, 0)), governor="fast")
 
 
 @pytest.mark.parametrize(("mode", "limit"), [("strict", 0.1), ("scan", 0.25)])
-def test_the_referee_sees_no_violation_through_the_governor(mode, limit):
+def test_the_referee_sees_no_violation_through_the_governor(mode, limit, rooms):
+    walls = rooms.walls
     class Reckless:
         def reset(self, info):
             pass
@@ -101,16 +101,8 @@ def test_the_referee_sees_no_violation_through_the_governor(mode, limit):
         def step(self, obs):
             return Twist(1.0, 0.3 if obs.time > 5 else 0.0)
 
-    import turtlescout.contest.runner as runner
-
-    orig = runner.load_controller
-    runner.load_controller = lambda spec: Reckless()
-    try:
-        rec = play(RunConfig(world=World(walls(), Pose2D(-2.0, 0.0, 0.0)), mapper="odometry",
-                             governor=mode, time_limit_s=40.0))
-    finally:
-        runner.load_controller = orig
-    m = rec.metrics
+    m = play(World(walls(), Pose2D(-2.0, 0.0, 0.0)), Reckless, "odometry", governor=mode,
+             time_limit_s=40.0).metrics
     assert m["speed_violation_s"] == 0.0
     assert m["max_speed_mps"] <= limit + 0.01
     assert m["path_length_m"] > 2.0

@@ -9,12 +9,11 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
+from turtlescout import play
 from turtlescout.cli import main
-from turtlescout.contest.runner import RunConfig, play
 from turtlescout.msgs import OccupancyGrid
 from turtlescout.outputs.html_report import DATA_MARKER, report_template
 from turtlescout.outputs.replay_data import ReplayRecorder, grid_codes
-from turtlescout.world.generator import generate_arena
 
 CHROMIUM = Path("/usr/bin/chromium")
 ARGS = ["--no-sandbox", "--disable-gpu", "--disable-background-networking",
@@ -54,8 +53,9 @@ def test_report_is_one_self_contained_file(report):
 
 
 def test_map_deltas_replay_to_the_final_map():
-    rec = play(RunConfig(world=generate_arena(2), time_limit_s=15.0))
-    m = rec.replay.to_dict()["map"]
+    recorder = ReplayRecorder()
+    rec = play(2, time_limit_s=15.0, observers=[recorder]).record
+    m = recorder.data.to_dict()["map"]
     (seg,) = m["segments"]
     dtype = np.uint16 if m["idxBytes"] == 2 else np.uint32
     idx = np.frombuffer(base64.b64decode(m["idx"]), dtype)

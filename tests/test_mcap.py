@@ -9,8 +9,6 @@ import time
 
 import pytest
 from mcap.reader import SeekingReader
-from procs import sigint_default
-from test_live import ProtoSchema, collect, enough, start_cli, stop
 
 from turtlescout.cli import main
 from turtlescout.outputs.live import TOPICS
@@ -46,7 +44,7 @@ def recording(tmp_path_factory):
     return path
 
 
-def test_recording_holds_every_channel_with_plausible_counts_in_time_order(recording):
+def test_recording_holds_every_channel_with_plausible_counts_in_time_order(recording, foxglove):
     summary, msgs = read_all(recording)
     topics = {c.topic: summary.schemas[c.schema_id].name for c in summary.channels.values()}
     assert topics == SCHEMAS
@@ -67,12 +65,12 @@ def test_recording_holds_every_channel_with_plausible_counts_in_time_order(recor
     assert times[0] == 0 and times[-1] <= TIME_LIMIT * 1e9
 
     schemas = {c.topic: summary.schemas[c.schema_id] for c in summary.channels.values()}
-    grid_schema = ProtoSchema(schemas["/map"].data)
+    grid_schema = foxglove.ProtoSchema(schemas["/map"].data)
     last_grid = [d for topic, _, _, d in msgs if topic == "/map"][-1]
     grid = grid_schema.decode("foxglove.Grid", last_grid)
     assert grid["frame_id"] == "map" and len(grid["data"]) == grid["row_stride"] * (
         len(grid["data"]) // grid["row_stride"])
-    logs = [ProtoSchema(schemas["/log"].data).decode("foxglove.Log", d)["message"]
+    logs = [foxglove.ProtoSchema(schemas["/log"].data).decode("foxglove.Log", d)["message"]
             for topic, _, _, d in msgs if topic == "/log"]
     assert logs[0].startswith("start: frontier") and logs[-1].startswith("end: completed")
     cmd = json.loads(next(d for topic, _, _, d in msgs if topic == "/cmd_vel"))
@@ -92,7 +90,7 @@ def record_until_a_chunk_is_written(path, out, sig) -> subprocess.Popen:
     proc = subprocess.Popen(
         [sys.executable, "-m", "turtlescout.cli", "run", "--record", str(path), "--speed", "20",
          "--time-limit", "900", "--out", str(out), "--quiet"],
-        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, preexec_fn=sigint_default)
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     try:
         deadline = time.monotonic() + 60
         while not has_scans(path) and proc.poll() is None:
@@ -145,13 +143,13 @@ def test_a_recording_cut_short_is_read_up_to_the_cut(recording, tmp_path):
     assert part.topics["/tf_static"].count == 1
 
 
-def test_replay_serves_a_recording_to_foxglove(recording, tmp_path):
-    proc, url = start_cli(tmp_path, "replay", str(recording.parent), "--live", "--port", "0",
-                          "--speed", "5")
+def test_replay_serves_a_recording_to_foxglove(recording, tmp_path, foxglove):
+    proc, url = foxglove.start_cli(tmp_path, "replay", str(recording.parent), "--live",
+                                   "--port", "0", "--speed", "5")
     try:
-        got = asyncio.run(collect(url, until=enough))
+        got = asyncio.run(foxglove.collect(url, until=foxglove.enough))
     finally:
-        code = stop(proc)
+        code = foxglove.stop(proc)
     assert code == 130
     assert got["/map"][-1]["frame_id"] == "map"
     assert len(got["/scan"][-1]["ranges"]) == 640
@@ -171,8 +169,8 @@ def test_replay_without_live_summarises(recording, capsys):
         (["replay", "empty", "--live"], "empty: no .mcap recording in this folder"),
         (["replay", "notes.mcap"], "notes.mcap: not an MCAP file"),
         (["replay", "notes.mcap", "--live", "--speed", "fast"], "--speed: expected"),
-        (["run", "--record", "nodir/run.mcap"], "--record nodir/run.mcap: directory nodir"),
-        (["run", "--record", "run.txt"], "--record run.txt: expected a file name ending in"),
+        (["run", "--record", "nodir/run.mcap"], "--record: nodir/run.mcap: directory nodir"),
+        (["run", "--record", "run.txt"], "--record: run.txt: expected a file name ending in"),
     ],
 )
 def test_bad_recording_input_exits_2_with_one_line(argv, message, tmp_path, monkeypatch,

@@ -4,8 +4,8 @@ import math
 
 import pytest
 
+from turtlescout import play
 from turtlescout.contest.referee import Referee, RefereeConfig
-from turtlescout.contest.runner import RunConfig, play
 from turtlescout.msgs import Twist
 from turtlescout.sim.simulator import Contact, TruthState
 from turtlescout.world.model import Obstacle, Pose2D, World
@@ -115,11 +115,8 @@ class FullSpeed:
         return Twist(0.25, 0.0)
 
 
-def test_runner_stops_the_robot_at_the_time_limit(monkeypatch):
-    import turtlescout.contest.runner as runner
-
-    monkeypatch.setattr(runner, "load_controller", lambda spec: FullSpeed())
-    rec = play(RunConfig(world=room(start=Pose2D(-2.0, 0.0, 0.0)), time_limit_s=6.0))
+def test_runner_stops_the_robot_at_the_time_limit():
+    rec = play(room(start=Pose2D(-2.0, 0.0, 0.0)), FullSpeed(), time_limit_s=6.0)
     m = rec.metrics
     assert m["status"] == "completed"
     assert m["sim_time_s"] == pytest.approx(6.0)

@@ -10,8 +10,8 @@ import pytest
 
 from turtlescout.contest.scoring import Scorer, first_time_reaching
 from turtlescout.msgs import OccupancyGrid
-from turtlescout.world.geometry import min_signed_distance
 from turtlescout.world.model import Obstacle, Pose2D, World
+from turtlescout.world.shapes import min_signed_distance
 
 RES = 0.05
 START = Pose2D(0.3, -0.2, math.radians(30.0))

@@ -16,14 +16,14 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from turtlescout.contest.runner import RunConfig, play, write_outputs
+from turtlescout import play
 from turtlescout.contest.scoring import Scorer
 from turtlescout.msgs import OccupancyGrid
 from turtlescout.turtlebot2 import BASE_RADIUS
 from turtlescout.world.generator import boundary_walls
-from turtlescout.world.geometry import min_signed_distance, touched_cells
 from turtlescout.world.model import Obstacle, Pose2D, World
 from turtlescout.world.raster import TruthRaster
+from turtlescout.world.shapes import min_signed_distance, touched_cells
 from turtlescout.world.visibility import UNENCLOSED_MARGIN, cast_rays, explorable_mask
 
 RES = 0.05
@@ -335,8 +335,8 @@ def test_start_outside_the_walls_is_not_enclosed():
 )
 def test_unenclosed_world_plays(obstacles, tmp_path):
     world = World(obstacles, Pose2D(0.0, 0.0, 0.0), name="open")
-    rec = play(RunConfig(world=world, controller="wander", time_limit_s=20))
-    write_outputs(rec, tmp_path)  # even when the SLAM never took a scan
+    rec = play(world, "wander", time_limit_s=20, out=tmp_path).record
+    # ... written even when the SLAM never took a scan
     assert (tmp_path / "trajectory.csv").is_file() and (tmp_path / "report.html").is_file()
     m = rec.metrics
     assert rec.status == "completed", rec.error

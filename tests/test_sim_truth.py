@@ -9,8 +9,8 @@ import pytest
 from turtlescout import turtlebot2 as tb
 from turtlescout.sim import Simulator
 from turtlescout.world.generator import generate_arena
-from turtlescout.world.geometry import min_signed_distance
 from turtlescout.world.model import Obstacle, Pose2D, World
+from turtlescout.world.shapes import min_signed_distance
 
 
 def scan_endpoints(sim: Simulator) -> tuple[np.ndarray, np.ndarray]:

@@ -4,10 +4,9 @@ import math
 
 import numpy as np
 import pytest
-from arenas import Recorder, box, walls
 
+from turtlescout import play
 from turtlescout import turtlebot2 as tb
-from turtlescout.contest.runner import RunConfig, play
 from turtlescout.msgs import BumperStates, LaserScan, Observation, Odometry
 from turtlescout.robot.controllers.base import ControllerInfo
 from turtlescout.robot.controllers.team7 import (
@@ -20,8 +19,8 @@ from turtlescout.robot.controllers.team7 import (
     select_direction,
     sort_angles,
 )
-from turtlescout.world.geometry import signed_distance
 from turtlescout.world.model import Pose2D, World
+from turtlescout.world.shapes import signed_distance
 
 # -- synthetic messages -------------------------------------------------------------------
 
@@ -157,7 +156,7 @@ def test_position_memory_is_cleared_when_full():
     assert len(m.entries) == 1
 
 
-def test_obstacle_ahead_starts_direction_identification():
+def test_obstacle_ahead_starts_direction_identification(run):
     c = controller()
     c.step(obs(t=1.0))
     assert c.state is State.FORWARD
@@ -176,21 +175,25 @@ def test_obstacle_ahead_starts_direction_identification():
 
 
 
-def run(world, seconds, monkeypatch, **params):
-    import turtlescout.contest.runner as runner
+@pytest.fixture
+def run(rooms):
+    """Play ``world`` with a Team7 of ``params``: the record and every frame."""
 
-    monkeypatch.setattr(runner, "load_controller", lambda spec: Team7(Team7Params(**params)))
-    rec = Recorder()
-    record = play(RunConfig(world=world, controller="team7", time_limit_s=seconds,
-                            odometry_noise="none"), observers=[rec])
-    return record, rec.frames
+    def run(world, seconds, **params):
+        rec = rooms.Recorder()
+        record = play(world, Team7(Team7Params(**params)), time_limit_s=seconds,
+                      odometry_noise="none", observers=[rec]).record
+        return record, rec.frames
+
+    return run
 
 
-def test_corridor_centring(monkeypatch):
+def test_corridor_centring(rooms, run):
+    box = rooms.box
     # A 1.0 m wide corridor along x, open ahead; start 4 cm off the centre line.
     corridor = World((box(2.0, 0.58, 8.0, 0.16), box(2.0, -0.58, 8.0, 0.16)),
                      Pose2D(-1.5, 0.04, 0.0), name="corridor")
-    _, frames = run(corridor, 40.0, monkeypatch, scout_period_s=1e9)
+    _, frames = run(corridor, 40.0, scout_period_s=1e9)
     xs = np.array([f.truth.x for f in frames])
     ys = np.array([f.truth.y for f in frames])
     stretch = (xs > -1.0) & (xs < 1.0)
@@ -199,9 +202,10 @@ def test_corridor_centring(monkeypatch):
     assert all(f.controller_status == "forward" for f in frames if -1.0 < f.truth.x < 1.0)
 
 
-def test_scouting_spin_totals_two_pi(monkeypatch):
+def test_scouting_spin_totals_two_pi(rooms, run):
+    walls = rooms.walls
     room = World(walls(), Pose2D(-1.5, 0.0, 0.0), name="room")
-    _, frames = run(room, 40.0, monkeypatch, scout_period_s=2.0)
+    _, frames = run(room, 40.0, scout_period_s=2.0)
     status = [f.controller_status for f in frames]
     first = status.index(State.SCOUT.value)
     last = first
@@ -213,22 +217,24 @@ def test_scouting_spin_totals_two_pi(monkeypatch):
     assert yaws[-1] - yaws[0] == pytest.approx(2 * math.pi, abs=0.1)
 
 
-def test_dead_end_leaves_the_way_it_came(monkeypatch):
+def test_dead_end_leaves_the_way_it_came(rooms, run):
+    box, walls = rooms.box, rooms.walls
     # A 1.2 m wide dead-end corridor in a room, closed at x = 1.5; the robot drives in.
     dead_end = World((box(0.0, 0.68, 3.0, 0.16), box(0.0, -0.68, 3.0, 0.16),
                       box(1.6, 0.0, 0.2, 1.5), *walls()),
                      Pose2D(-0.5, 0.0, 0.0), name="dead-end")
-    _, frames = run(dead_end, 120.0, monkeypatch, scout_period_s=1e9)
+    _, frames = run(dead_end, 120.0, scout_period_s=1e9)
     statuses = [f.controller_status for f in frames]
     assert "turn: 1 open directions" in statuses
     out = next(f.truth for f in frames if f.truth.x < -1.0)  # back out past its start
     assert abs(math.remainder(out.yaw - math.pi, math.tau)) < 0.5
 
 
-def test_frees_itself_from_a_low_wall_within_15_s(monkeypatch):
+def test_frees_itself_from_a_low_wall_within_15_s(rooms, run):
+    box, walls = rooms.box, rooms.walls
     brick = box(0.0, 0.0, 0.2, 2.0, h=0.2, name="brick")
     room = World((*walls(), brick), Pose2D(-1.0, 0.0, 0.0), name="low wall")
-    record, frames = run(room, 40.0, monkeypatch, scout_period_s=1e9)
+    record, frames = run(room, 40.0, scout_period_s=1e9)
     first_bump = record.referee.bumps[0]
     assert not first_bump.visible
     window = [f for f in frames if first_bump.time < f.time <= first_bump.time + 15.0]

@@ -8,11 +8,13 @@ to the fields a planar robot uses. Angles are radians, lengths metres, times sec
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from enum import IntEnum
 from functools import lru_cache
 
 import numpy as np
+
+from turtlescout.geometry import Pose2D
 
 
 @dataclass(frozen=True)
@@ -137,9 +139,6 @@ class Twist:
     linear_x: float = 0.0
     angular_z: float = 0.0
 
-    def is_finite(self) -> bool:
-        return math.isfinite(self.linear_x) and math.isfinite(self.angular_z)
-
 
 @dataclass(frozen=True)
 class OccupancyGrid:
@@ -174,15 +173,6 @@ class OccupancyGrid:
 
 
 @dataclass(frozen=True)
-class Pose:
-    """The robot's own best pose estimate in the map frame."""
-
-    x: float
-    y: float
-    yaw: float
-
-
-@dataclass(frozen=True)
 class Observation:
     """Everything a controller gets each control step (10 Hz). Never ground truth."""
 
@@ -191,5 +181,10 @@ class Observation:
     bumpers: BumperStates
     odom: Odometry
     map: OccupancyGrid | None = None
-    pose: Pose | None = None
-    extras: dict = field(default_factory=dict)
+    pose: Pose2D | None = None  # the robot's own best pose estimate in the map frame
+
+    def best_pose(self) -> Pose2D:
+        """The pose estimate if there is one, else the odometry pose."""
+        if self.pose is not None:
+            return self.pose
+        return Pose2D(self.odom.x, self.odom.y, self.odom.yaw)

@@ -16,7 +16,8 @@ import time
 from collections.abc import Callable
 from typing import Any
 
-from turtlescout.bench.jobs import WORKER_DIED, Job, failure_row, run_job, timeout_row
+from turtlescout.bench.jobs import Job, failure_row, run_job, timeout_row
+from turtlescout.contest.records import RunStatus
 from turtlescout.errors import InputError
 
 POLL_S = 0.2
@@ -128,4 +129,4 @@ def _row(client, fut, job: Job) -> dict[str, Any]:
         exc = fut.exception()
     except Exception as lost:  # cancelled from elsewhere
         exc = lost
-    return failure_row(job, WORKER_DIED, f"dask task failed: {exc!r}")
+    return failure_row(job, RunStatus.WORKER_DIED, f"dask task failed: {exc!r}")

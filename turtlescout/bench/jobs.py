@@ -17,14 +17,11 @@ from typing import Any
 
 import numpy as np
 
+from turtlescout.contest.records import RunStatus
 from turtlescout.errors import InputError
 from turtlescout.robot.mapping.base import DEFAULT_MAPPER
 from turtlescout.world.families import DEFAULT_FAMILY
 
-COMPLETED = "completed"
-TIMEOUT = "timeout"
-WORKER_DIED = "worker-died"
-INTERRUPTED = "interrupted"  # never recorded: such a job is run again
 WORLD_SUFFIXES = (".yaml", ".yml")
 
 
@@ -198,34 +195,32 @@ def failure_row(job: Job, status: str, error: str) -> dict[str, Any]:
 
 
 def timeout_row(job: Job, timeout_s: float) -> dict[str, Any]:
-    return failure_row(job, TIMEOUT, f"exceeded the job timeout of {timeout_s:g} s wall time")
+    return failure_row(job, RunStatus.TIMEOUT,
+                       f"exceeded the job timeout of {timeout_s:g} s wall time")
 
 
 def run_job(job: Job, runs_dir: str | None = None) -> dict[str, Any]:
     """Build the arena, play the contest and return its ``results.jsonl`` row.
 
     Never raises: a controller fault is in the row's ``status``/``error`` as
-    :func:`~turtlescout.contest.runner.play` reports it, and any other failure
+    :func:`turtlescout.play` reports it, and any other failure
     (building the arena, say) becomes status ``crashed``. With ``runs_dir`` the
     run's folder (metrics.json, map, trajectory, report.png) is also written there.
     """
     try:
-        from turtlescout.contest.runner import RunConfig, play, write_outputs
+        from turtlescout.api import play
 
-        config = RunConfig(
-            world=job.arena.build(), controller=job.controller, mapper=job.mapper,
-            odometry_noise=job.odometry_noise, seed=job.seed, time_limit_s=job.time_limit_s,
-        )
-        rec = play(config)
-        row = {**job.fields(), **rec.metrics}
+        out = None if runs_dir is None else Path(runs_dir) / run_folder_name(job)
+        result = play(job.arena.build(), job.controller, job.mapper,
+                      odometry_noise=job.odometry_noise, seed=job.seed,
+                      time_limit_s=job.time_limit_s, out=out)
+        row = {**job.fields(), **result.metrics}
         row["key"] = job.key
-        if rec.traceback:
-            row["traceback"] = rec.traceback
-        if runs_dir is not None:
-            write_outputs(rec, Path(runs_dir) / run_folder_name(job))
+        if result.record.traceback:
+            row["traceback"] = result.record.traceback
         return clean_json(row)
     except Exception as exc:
-        row = failure_row(job, "crashed", repr(exc))
+        row = failure_row(job, RunStatus.CRASHED, repr(exc))
         row["traceback"] = traceback.format_exc()
         return row
 

@@ -25,7 +25,8 @@ from dataclasses import dataclass
 from multiprocessing.connection import Connection, wait
 from typing import Any
 
-from turtlescout.bench.jobs import WORKER_DIED, Job, failure_row, run_job, timeout_row
+from turtlescout.bench.jobs import Job, failure_row, run_job, timeout_row
+from turtlescout.contest.records import RunStatus
 
 READY = "ready"
 POLL_S = 0.2  # how often the parent looks at the stop flag and the timeouts
@@ -145,7 +146,7 @@ def run_local(
                                                f"{w.process.exitcode})")
                     if w.job is not None:
                         on_result(failure_row(
-                            w.job, WORKER_DIED,
+                            w.job, RunStatus.WORKER_DIED,
                             f"worker process exited with code {w.process.exitcode}"))
                     replace(w)
                 elif (w.job is not None and job_timeout_s is not None

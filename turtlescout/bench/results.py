@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from turtlescout.bench.jobs import INTERRUPTED
+from turtlescout.contest.records import RunStatus
 
 RESULTS_FILE = "results.jsonl"
 
@@ -103,7 +103,7 @@ def read_results(path: Path) -> Results:
         if not (isinstance(row, dict) and isinstance(row.get("key"), str)):
             bad += 1
             continue
-        if row.get("status") == INTERRUPTED:
+        if row.get("status") == RunStatus.INTERRUPTED:
             continue
         by_key[row["key"]] = row  # keeps the first position, takes the last row
     return Results(list(by_key.values()), bad)

@@ -21,7 +21,7 @@ from typing import Any
 
 import numpy as np
 
-from turtlescout.bench.jobs import COMPLETED
+from turtlescout.contest.records import RunStatus
 from turtlescout.world.families import DEFAULT_FAMILY
 
 # Columns that split the table when they take more than one value.
@@ -81,7 +81,7 @@ def summarize(rows: list[dict[str, Any]]) -> Summary:
         ok = [r for r in members if is_scored(r)]
         line: dict[str, Any] = dict(zip(cols, values, strict=True))
         line["n"] = len(members)
-        line["failed"] = sum(r.get("status") != COMPLETED for r in members)
+        line["failed"] = sum(r.get("status") != RunStatus.COMPLETED for r in members)
         cov = [r["coverage"] for r in ok if r.get("coverage") is not None]
         line["coverage_median"] = statistics.median(cov) if cov else None
         line["coverage_min"] = min(cov) if cov else None
@@ -96,7 +96,7 @@ def summarize(rows: list[dict[str, Any]]) -> Summary:
         walls = [r["wall_time_s"] for r in ok if r.get("wall_time_s") is not None]
         line["wall_time_median_s"] = statistics.median(walls) if walls else None
         table.append(line)
-    n_failed = sum(r.get("status") != COMPLETED for r in rows)
+    n_failed = sum(r.get("status") != RunStatus.COMPLETED for r in rows)
     return Summary(cols, table, len(rows), n_failed)
 
 
@@ -183,7 +183,7 @@ def _markdown(summary: Summary, rows: list[dict[str, Any]]) -> str:
         "",
         "![coverage over time](coverage.png)",
     ]
-    failures = [r for r in rows if r.get("status") != COMPLETED]
+    failures = [r for r in rows if r.get("status") != RunStatus.COMPLETED]
     if failures:
         parts += ["", "## Failures", ""]
         for r in sorted(failures, key=lambda r: r["key"])[:MAX_FAILURES_LISTED]:

@@ -16,8 +16,9 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, TextIO
 
-from turtlescout.bench.jobs import COMPLETED, INTERRUPTED, Job
+from turtlescout.bench.jobs import Job
 from turtlescout.bench.results import RESULTS_FILE, ResultsWriter, read_results
+from turtlescout.contest.records import RunStatus
 
 RUNS_FOLDER = "runs"
 
@@ -87,7 +88,7 @@ def _recorded(out_dir: Path) -> dict[str, dict[str, Any]]:
 def _pending(jobs: list[Job], done: dict[str, dict[str, Any]], retry_failed: bool) -> list[Job]:
     return [
         j for j in jobs
-        if j.key not in done or (retry_failed and done[j.key].get("status") != COMPLETED)
+        if j.key not in done or (retry_failed and done[j.key].get("status") != RunStatus.COMPLETED)
     ]
 
 
@@ -137,7 +138,8 @@ def run_sweep(
     retried = {j.key for j in todo}
     failed_before = sum(
         1 for j in jobs
-        if j.key in before and j.key not in retried and before[j.key].get("status") != COMPLETED
+        if j.key in before and j.key not in retried
+        and before[j.key].get("status") != RunStatus.COMPLETED
     )
     outcome = SweepOutcome(len(jobs), len(jobs) - len(todo), 0, 0)
     runs_dir = str(out_dir / RUNS_FOLDER) if keep_runs else None
@@ -149,11 +151,11 @@ def run_sweep(
         bar.set_postfix_str(f"{failed_before} failed", refresh=False)
 
         def on_result(row: dict[str, Any]) -> None:
-            if row.get("status") == INTERRUPTED:  # not a result: run it again next time
+            if row.get("status") == RunStatus.INTERRUPTED:  # not a result: run it again next time
                 return
             writer.append(row)
             outcome.recorded += 1
-            outcome.failed += row.get("status") != COMPLETED
+            outcome.failed += row.get("status") != RunStatus.COMPLETED
             bar.set_postfix_str(f"{failed_before + outcome.failed} failed", refresh=False)
             bar.update(1)
 

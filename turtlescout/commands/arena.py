@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from turtlescout.commands.common import non_negative_int
+from turtlescout.commands.common import for_flag, non_negative_int
 
 
 def register(sub) -> None:
@@ -28,7 +28,8 @@ def cmd_arena_generate(args) -> int:
     from turtlescout.world.files import save_world
     from turtlescout.world.generator import generate_arena
 
-    world = generate_arena(args.seed, args.family)
+    with for_flag("--family"):
+        world = generate_arena(args.seed, args.family)
     save_world(world, args.out)
     n_low = sum(not ob.visible for ob in world.obstacles)
     print(f"wrote {args.out}: {world.name}, {len(world.obstacles)} obstacles ({n_low} low), "

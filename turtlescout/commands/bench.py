@@ -13,6 +13,7 @@ from pathlib import Path
 from turtlescout import turtlebot2 as tb
 from turtlescout.commands.common import (
     EXIT_INTERRUPTED,
+    for_flag,
     non_negative_float,
     positive_float,
     positive_int,
@@ -103,8 +104,9 @@ def _jobs(args):
     if args.families is not None and args.arena_seeds is None:
         raise InputError("--family: only for generated arenas (--arena-seeds)")
     families = parse_names(args.families or DEFAULT_FAMILY, "--family")
-    for name in families:
-        get_family(name)
+    with for_flag("--family"):
+        for name in families:
+            get_family(name)
     arenas = []
     if args.arena_seeds is not None:
         seeds = parse_seed_range(args.arena_seeds, "--arena-seeds")
@@ -112,17 +114,17 @@ def _jobs(args):
     if args.worlds:
         arenas += world_file_arenas(args.worlds)
     controllers = parse_names(args.controllers, "--controllers")
-    for spec in controllers:  # fail fast, before any work, on a bad name
-        try:
+    with for_flag("--controllers"):  # fail fast, before any work, on a bad name
+        for spec in controllers:
             load_controller(spec)
-        except InputError as exc:
-            raise InputError(str(exc).replace("--controller:", "--controllers:", 1)) from None
     mappers = parse_names(args.mappers, "--mapper")
-    for name in mappers:
-        make_mapper(name)
+    with for_flag("--mapper"):
+        for name in mappers:
+            make_mapper(name)
     noises = parse_names(args.odometry_noise, "--odometry-noise")
-    for name in noises:
-        noise_profile(name)
+    with for_flag("--odometry-noise"):
+        for name in noises:
+            noise_profile(name)
     seeds = parse_seed_range(args.seeds, "--seeds")
     return cross_product(arenas, controllers, mappers, noises, seeds, args.time_limit)
 

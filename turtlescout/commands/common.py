@@ -4,6 +4,10 @@ from __future__ import annotations
 
 import argparse
 import math
+from collections.abc import Iterator
+from contextlib import contextmanager
+
+from turtlescout.errors import InputError
 
 EXIT_BAD_INPUT = 2
 EXIT_INTERRUPTED = 130
@@ -35,3 +39,12 @@ def non_negative_float(text: str) -> float:
     if not value >= 0:
         raise argparse.ArgumentTypeError("must be a number >= 0")
     return value
+
+
+@contextmanager
+def for_flag(flag: str) -> Iterator[None]:
+    """Name the command-line flag in an :class:`InputError` raised inside the block."""
+    try:
+        yield
+    except InputError as exc:
+        raise InputError(f"{flag}: {exc}") from None

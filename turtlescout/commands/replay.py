@@ -4,6 +4,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from turtlescout.commands.common import for_flag
 from turtlescout.commands.run import add_live_arguments
 
 
@@ -26,7 +27,8 @@ def cmd_replay(args) -> int:
         serve_recording,
     )
 
-    speed = parse_speed(args.speed) if args.speed is not None else 1.0
+    with for_flag("--speed"):
+        speed = parse_speed(args.speed) if args.speed is not None else 1.0
     path = find_recording(args.source)
     info = read_recording_info(path)
     cut = "" if info.complete else " (cut short: no summary, read up to the cut)"

@@ -12,9 +12,11 @@ from turtlescout import turtlebot2 as tb
 from turtlescout.commands.common import (
     EXIT_BAD_INPUT,
     EXIT_INTERRUPTED,
+    for_flag,
     non_negative_int,
     positive_float,
 )
+from turtlescout.contest.records import RunStatus
 from turtlescout.errors import InputError
 
 
@@ -74,18 +76,22 @@ def _observers(args) -> list:
     from turtlescout.outputs.live import LiveObserver, Pacer, parse_speed
 
     default = 1.0 if args.live else None
-    speed = parse_speed(args.speed) if args.speed is not None else default
+    with for_flag("--speed"):
+        speed = parse_speed(args.speed) if args.speed is not None else default
     observers: list = [Pacer(speed)] if speed is not None else []
     if args.record is not None:
         from turtlescout.outputs.mcap_record import McapRecorder, check_record_path
 
-        check_record_path(args.record)
-    live = LiveObserver(args.host, args.port) if args.live else None
+        with for_flag("--record"):
+            check_record_path(args.record)
+    with for_flag("--live"):
+        live = LiveObserver(args.host, args.port) if args.live else None
     if live is not None:
         observers.append(live)
     if args.record is not None:
         try:
-            observers.append(McapRecorder(args.record))
+            with for_flag("--record"):
+                observers.append(McapRecorder(args.record))
         except BaseException:
             if live is not None:
                 live.server.stop()
@@ -93,60 +99,57 @@ def _observers(args) -> list:
     return observers
 
 
-def _load_run_world(args):
+def _run_world(args):
+    """The arena of the flags: ``--world`` or a generated ``--arena-seed``/``--family``."""
+    from turtlescout.api import resolve_world
+
     if args.world is not None:
         if args.family is not None:
             raise InputError("--family: only for a generated arena (--arena-seed), not --world")
-        from turtlescout.world.files import load_world
-
-        return load_world(args.world)
-    from turtlescout.world.families import DEFAULT_FAMILY
-    from turtlescout.world.generator import generate_arena
-
-    return generate_arena(0 if args.arena_seed is None else args.arena_seed,
-                          args.family or DEFAULT_FAMILY)
+        return resolve_world(args.world)
+    with for_flag("--family"):
+        return resolve_world(0 if args.arena_seed is None else args.arena_seed, args.family)
 
 
 def cmd_run(args) -> int:
-    from turtlescout.contest.runner import RunConfig, play, write_outputs
+    from turtlescout.api import play
     from turtlescout.robot.controllers.base import load_controller
     from turtlescout.robot.mapping.base import make_mapper
 
-    world = _load_run_world(args)
-    if not (math.isfinite(args.scan_noise) and args.scan_noise >= 0):
-        raise InputError("--scan-noise: must be a number >= 0")
-    load_controller(args.controller)  # fail fast, before any work, on a bad name
-    make_mapper(args.mapper)
+    world = _run_world(args)
+    with for_flag("--scan-noise"):
+        if not (math.isfinite(args.scan_noise) and args.scan_noise >= 0):
+            raise InputError("must be a number >= 0")
+    with for_flag("--controller"):  # fail fast, before any work, on a bad name
+        load_controller(args.controller)
+    with for_flag("--mapper"):
+        make_mapper(args.mapper)
     out = args.out or Path("runs") / time.strftime("%Y%m%d-%H%M%S")
     observers = _observers(args)
-    config = RunConfig(
-        world=world, controller=args.controller, mapper=args.mapper,
-        odometry_noise=args.odometry_noise, seed=args.seed, time_limit_s=args.time_limit,
-        scan_noise_std=args.scan_noise, governor=args.governor,
-    )
     bar = None if args.quiet else _progress_bar(args.time_limit)
-    rec = None
+    result = None
     try:
-        rec = play(config, progress=bar.update if bar else None, observers=observers)
+        result = play(
+            world, args.controller, args.mapper, seed=args.seed, time_limit_s=args.time_limit,
+            odometry_noise=args.odometry_noise, scan_noise_std=args.scan_noise,
+            governor=args.governor, out=out, observers=observers,
+            progress=bar.update if bar else None,
+        )
     finally:
         if bar:
-            bar.close(rec.sim_time_s if rec else None)
-    try:
-        write_outputs(rec, out)
-    except KeyboardInterrupt:
-        write_outputs(rec, out)
-    m = rec.metrics
+            bar.close(result.record.sim_time_s if result else None)
+    m = result.metrics
     _print_summary(m, out)
     if args.json:
         print(json.dumps(m))
-    if rec.status == "controller-error":
-        print(f"turtlescout: error: controller {args.controller}: {rec.error} "
+    if result.status == RunStatus.CONTROLLER_ERROR:
+        print(f"turtlescout: error: controller {args.controller}: {result.error} "
               f"(traceback in {out / 'traceback.txt'})", file=sys.stderr)
         return EXIT_BAD_INPUT
-    if rec.status == "interrupted":
+    if result.status == RunStatus.INTERRUPTED:
         return EXIT_INTERRUPTED
-    if rec.status == "crashed":
-        print(f"turtlescout: internal error: {rec.error} (see {out / 'traceback.txt'})",
+    if result.status == RunStatus.CRASHED:
+        print(f"turtlescout: internal error: {result.error} (see {out / 'traceback.txt'})",
               file=sys.stderr)
         return 1
     return 0

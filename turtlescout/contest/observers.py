@@ -8,13 +8,12 @@ from __future__ import annotations
 
 import sys
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Protocol
+from typing import Protocol
 
+from turtlescout.contest.records import RunConfig, RunRecord
+from turtlescout.contest.referee import Bump
 from turtlescout.msgs import Observation, Twist
 from turtlescout.sim.simulator import TruthState
-
-if TYPE_CHECKING:
-    from turtlescout.contest.runner import RunConfig, RunRecord
 
 
 @dataclass(frozen=True)
@@ -27,6 +26,7 @@ class StepFrame:
     command: Twist
     controller_status: str | None
     coverage: float | None = None  # set on the steps where coverage was sampled
+    bumps: tuple[Bump, ...] = ()  # contact episodes the referee counted since the last frame
 
 
 class RunObserver(Protocol):

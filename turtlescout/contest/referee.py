@@ -12,8 +12,8 @@ import numpy as np
 
 from turtlescout import turtlebot2 as tb
 from turtlescout.sim.simulator import TruthState
-from turtlescout.world.geometry import min_signed_distance
 from turtlescout.world.model import World
+from turtlescout.world.shapes import min_signed_distance
 
 EPISODE_GAP_S = 0.2  # a contact gap shorter than this continues the same episode
 
@@ -67,13 +67,51 @@ class Referee:
                     self.bumps.append(Bump(s.time, c.x, c.y, c.obstacle, visible))
                 self._last_contact[c.obstacle] = s.time
 
-    def smoothed_speed(self) -> np.ndarray:
-        """Forward speed averaged over the trailing ``smoothing_s`` window."""
-        t, v = np.asarray(self._t), np.asarray(self._v)
-        if len(t) == 0:
-            return v
+    @property
+    def sample_count(self) -> int:
+        """How many truth samples it has seen."""
+        return len(self._t)
+
+    def violation_s(self, start: int) -> float:
+        """Seconds of speed violation among the samples from index ``start`` on.
+
+        Cheap for a recent ``start`` (it looks back one smoothing window only), so a
+        caller can charge violations as they happen, as the Gymnasium reward does.
+        """
+        cfg = self.config
+        n = len(self._t)
+        if start >= n:
+            return 0.0
+        window = self._window(np.asarray(self._t[-100:]))
+        lo = max(0, start - window - 1)
+        t = np.asarray(self._t[lo:])
+        v = np.asarray(self._v[lo:])
+        if np.abs(v).max() <= min(cfg.near_speed, cfg.max_speed) + cfg.tolerance:
+            return 0.0  # a mean of these speeds breaks neither rule
+        speed = np.abs(self.smoothed_speed(v, window))
+        clearance = min_signed_distance(self.world.obstacles, np.asarray(self._x[lo:]),
+                                        np.asarray(self._y[lo:])) - tb.BASE_RADIUS
+        fast = speed > cfg.max_speed + cfg.tolerance
+        near = (speed > cfg.near_speed + cfg.tolerance) & (clearance < cfg.near_clearance)
+        dt = np.diff(t, prepend=t[0])
+        keep = (np.arange(lo, n) >= start) & (t <= cfg.time_limit_s + 1e-9)
+        return float(dt[(fast | near) & keep].sum())
+
+    def _window(self, t: np.ndarray) -> int:
+        """The smoothing window in samples, for sample times ``t``."""
         dt = np.diff(t, prepend=t[0] - (t[1] - t[0] if len(t) > 1 else 0.02))
-        window = max(1, int(round(self.config.smoothing_s / float(np.median(dt)))))
+        return max(1, int(round(self.config.smoothing_s / float(np.median(dt)))))
+
+    def smoothed_speed(self, v: np.ndarray | None = None, window: int | None = None
+                       ) -> np.ndarray:
+        """Forward speed averaged over the trailing ``smoothing_s`` window (all samples,
+        or the speeds ``v`` with a ``window`` in samples)."""
+        if v is None:
+            v = np.asarray(self._v)
+        if len(v) == 0:
+            return v
+        if window is None:
+            window = self._window(np.asarray(self._t))
         csum = np.concatenate([[0.0], np.cumsum(v)])
         idx = np.arange(1, len(v) + 1)
         lo = np.maximum(0, idx - window)

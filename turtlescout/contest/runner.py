@@ -1,32 +1,33 @@
 """Play one contest: simulator -> messages -> robot stack, watched by the referee.
 
-Every output is written even when the controller fails or the run is interrupted.
+:class:`Contest` is one contest stepped by its caller (``sense`` then ``act``);
+:func:`run_contest` steps it with a controller to the end. Both keep a complete
+:class:`~turtlescout.contest.records.RunRecord` even when the controller fails or
+the run is interrupted. Callers normally use :func:`turtlescout.play`.
 """
 
 from __future__ import annotations
 
-import json
 import math
 import time
 import traceback
-from dataclasses import dataclass, field
-from pathlib import Path
+from collections.abc import Callable, Sequence
 
 import numpy as np
 
 from turtlescout import turtlebot2 as tb
 from turtlescout.contest.observers import ObserverGroup, RunObserver, StepFrame, controller_status
+from turtlescout.contest.records import RunConfig, RunRecord, RunStatus, TrajectoryRow
 from turtlescout.contest.referee import Referee, RefereeConfig
 from turtlescout.contest.scoring import Scorer, first_time_reaching
 from turtlescout.errors import InputError
-from turtlescout.msgs import OccupancyGrid, Twist
-from turtlescout.outputs.replay_data import ReplayData, ReplayRecorder
-from turtlescout.robot.controllers.base import DEFAULT_CONTROLLER, ControllerInfo, load_controller
-from turtlescout.robot.mapping.base import DEFAULT_MAPPER, make_mapper
+from turtlescout.geometry import Pose2D
+from turtlescout.msgs import Observation, Twist
+from turtlescout.robot.controllers.base import Controller, ControllerInfo
+from turtlescout.robot.mapping.base import Mapper
 from turtlescout.robot.safety.governor import GovernorConfig, SpeedGovernor
 from turtlescout.robot.stack import ControllerError, RobotStack
 from turtlescout.sim.simulator import SimConfig, Simulator
-from turtlescout.world.model import World
 
 CONTROL_PERIOD_S = 1.0 / tb.CONTROL_RATE_HZ
 # strict: assume unseen low walls anywhere (0.1 m/s); scan: trust the robot's own data
@@ -35,118 +36,171 @@ GOVERNOR_MODES = ("strict", "scan", "off")
 COVERAGE_PERIOD_S = 1.0
 AFTER_LIMIT_S = 2.0  # keep simulating this long after the stop, to see if it still moves
 
-
-@dataclass
-class RunConfig:
-    """What to play. ``controller`` is a built-in name or ``module:Class``."""
-
-    world: World
-    controller: str = DEFAULT_CONTROLLER
-    mapper: str = DEFAULT_MAPPER
-    odometry_noise: str = "gazebo"
-    seed: int = 0
-    time_limit_s: float = tb.TIME_LIMIT_S
-    scan_noise_std: float = 0.0
-    governor: str = "strict"  # strict, scan or off; see GOVERNOR_MODES
-    referee: RefereeConfig | None = None
+Progress = Callable[[float, float, float], None]
 
 
-@dataclass
-class RunRecord:
-    """Everything recorded during a run, enough to write every output."""
+class Contest:
+    """One contest, stepped by the caller: :meth:`sense`, then :meth:`act`, until
+    :attr:`time_up`; then :meth:`finish`.
 
-    config: RunConfig
-    status: str = "running"
-    error: str | None = None
-    traceback: str | None = None
-    sim_time_s: float = 0.0
-    wall_time_s: float = 0.0
-    trajectory: list[tuple[float, ...]] = field(default_factory=list)
-    coverage_t: list[float] = field(default_factory=list)
-    coverage: list[float] = field(default_factory=list)
-    final_map: OccupancyGrid | None = None
-    referee: Referee | None = None
-    scorer: Scorer | None = None
-    metrics: dict = field(default_factory=dict)
-    replay: ReplayData | None = None  # what report.html animates
-    explored_at_s: float | None = None  # when the controller declared the arena explored
-    # The SLAM's final best particle's trajectory (t, x, y, yaw) in the world, if any.
-    best_trajectory: np.ndarray | None = None
-
-
-# All poses in the world frame; odometry and the estimate placed there by the start pose.
-TRAJECTORY_COLUMNS = (
-    "t", "true_x", "true_y", "true_yaw", "odom_x", "odom_y", "odom_yaw",
-    "est_x", "est_y", "est_yaw", "cmd_linear", "cmd_angular",
-)
-
-
-def to_world(world: World, x: float, y: float, yaw: float) -> tuple[float, float, float]:
-    """A pose of the robot's odom/map frame placed in the world by the start pose."""
-    s = world.start
-    c, sn = math.cos(s.yaw), math.sin(s.yaw)
-    wyaw = math.atan2(math.sin(yaw + s.yaw), math.cos(yaw + s.yaw))
-    return s.x + c * x - sn * y, s.y + sn * x + c * y, wyaw
-
-
-def play(
-    config: RunConfig, progress=None, observers: list[RunObserver] | None = None
-) -> RunRecord:
-    """Run one contest and return its record (never raises for controller faults).
-
-    ``progress`` is called as ``progress(sim_time, coverage, realtime_factor)`` about
-    once per simulated second; ``observers`` see every control step. A
-    ``KeyboardInterrupt`` ends the run with status ``interrupted``; the record is
-    still complete up to that point.
+    ``controller=None`` leaves the commands to the caller (an RL agent); otherwise
+    :func:`run_contest` asks the controller. Observers see every step; ``progress``
+    is called as ``progress(sim_time, coverage, realtime_factor)`` once per
+    simulated second.
     """
-    start_wall = time.perf_counter()
-    rec = RunRecord(config)
-    world = config.world
-    referee_cfg = config.referee or RefereeConfig(time_limit_s=config.time_limit_s)
-    rec.referee = Referee(world, referee_cfg)
-    rec.scorer = Scorer(world)
-    sim = Simulator(
-        world,
-        SimConfig(config.odometry_noise, config.scan_noise_std, seed=config.seed),
-    )
-    mapper = make_mapper(config.mapper, seed=config.seed)
-    controller = load_controller(config.controller)
-    info = ControllerInfo(config.seed, config.time_limit_s, CONTROL_PERIOD_S, config.governor)
-    governor = make_governor(config)
-    recorder = ReplayRecorder()  # always on: report.html needs it
-    watchers = ObserverGroup([recorder, *(observers or [])])
-    try:
-        watchers.on_start(config)
-        stack = RobotStack(controller, mapper, info, governor)
-        _loop(sim, stack, rec, progress, watchers, start_wall)
-        rec.status = "completed"
-    except ControllerError as exc:
-        rec.status, rec.error, rec.traceback = "controller-error", str(exc), traceback.format_exc()
-    except KeyboardInterrupt:
-        rec.status, rec.error = "interrupted", "interrupted by the user"
-    except Exception as exc:  # a fault of ours: keep what we have, report it
-        rec.status, rec.error, rec.traceback = "crashed", repr(exc), traceback.format_exc()
-    finally:
-        if rec.status != "completed":
+
+    def __init__(
+        self,
+        config: RunConfig,
+        controller: Controller | None,
+        mapper: Mapper,
+        observers: Sequence[RunObserver] = (),
+        progress: Progress | None = None,
+    ):
+        self.start_wall = time.perf_counter()
+        self.config = config
+        world = config.world
+        self.record = rec = RunRecord(config)
+        rules = config.referee or RefereeConfig(time_limit_s=config.time_limit_s)
+        rec.referee = Referee(world, rules)
+        rec.scorer = Scorer(world)
+        self.sim = Simulator(
+            world, SimConfig(config.odometry_noise, config.scan_noise_std, seed=config.seed)
+        )
+        self.mapper = mapper
+        self.controller = controller
+        self.progress = progress
+        self.watchers = ObserverGroup(list(observers))
+        self.steps_left = int(round(config.time_limit_s / CONTROL_PERIOD_S))
+        self.stack: RobotStack | None = None
+        self._obs: Observation | None = None
+        self._next_coverage = 0.0
+        self._bumps_seen = 0
+        self.watchers.on_start(config)
+
+    def start(self) -> None:
+        """Reset the controller (raises :class:`ControllerError` if it fails)."""
+        info = ControllerInfo(self.config.seed, self.config.time_limit_s, CONTROL_PERIOD_S,
+                              self.config.governor)
+        self.stack = RobotStack(self.controller, self.mapper, info, make_governor(self.config))
+
+    @property
+    def time_up(self) -> bool:
+        return self.steps_left <= 0
+
+    @property
+    def time(self) -> float:
+        return self.sim.time
+
+    def sense(self) -> Observation:
+        """The messages of this step through the mapper: what the controller sees."""
+        sim = self.sim
+        odom = sim.odometry()  # first: the order the sensors are read in is part of a seed
+        self._obs = self.stack.sense(sim.time, sim.scan(), sim.bumpers(), odom)
+        return self._obs
+
+    def decide(self, obs: Observation) -> Twist:
+        """The controller's checked command for ``obs``."""
+        return self.stack.decide(obs)
+
+    def act(self, requested: Twist) -> Twist:
+        """Send ``requested`` through the governor, simulate one control period, and
+        return the command the base got."""
+        rec, sim, obs = self.record, self.sim, self._obs
+        now = obs.time
+        cmd = self.stack.govern(obs, requested)
+        sim.command(cmd)
+        truth = sim.truth()
+        start = self.config.world.start
+        odom = start.compose(Pose2D(obs.odom.x, obs.odom.y, obs.odom.yaw))
+        pose = obs.pose
+        est = start.compose(pose).as_tuple() if pose else (math.nan,) * 3
+        rec.trajectory.append(TrajectoryRow(now, truth.x, truth.y, truth.yaw, *odom.as_tuple(),
+                                            *est, cmd.linear_x, cmd.angular_z))
+        coverage = None
+        if now >= self._next_coverage - 1e-9:
+            coverage = rec.scorer.coverage(obs.map)
+            rec.coverage_t.append(now)
+            rec.coverage.append(coverage)
+            self._next_coverage += COVERAGE_PERIOD_S
+            if self.progress is not None:
+                wall = time.perf_counter() - self.start_wall
+                self.progress(now, coverage, now / wall if wall > 0 else 0.0)
+        bumps = rec.referee.bumps
+        self.watchers.on_step(
+            StepFrame(now, truth, obs, cmd, controller_status(self.controller), coverage,
+                      tuple(bumps[self._bumps_seen:]))
+        )
+        self._bumps_seen = len(bumps)
+        rec.referee.observe(sim.advance(CONTROL_PERIOD_S))
+        self.steps_left -= 1
+        return cmd
+
+    def stop_at_limit(self) -> None:
+        """Time is up: command zero and let the referee see whether the robot still moves."""
+        rec, sim = self.record, self.sim
+        rec.sim_time_s = sim.time
+        rec.coverage_t.append(sim.time)
+        rec.coverage.append(rec.scorer.coverage(self.mapper.grid()))
+        sim.command(Twist())
+        for _ in range(int(round(AFTER_LIMIT_S / CONTROL_PERIOD_S))):
+            sim.command(Twist())
+            rec.referee.observe(sim.advance(CONTROL_PERIOD_S))
+
+    def finish(self, status: RunStatus, error: str | None = None,
+               trace: str | None = None) -> RunRecord:
+        """Stop the robot, compute the metrics and tell the observers; the record."""
+        rec, sim, config = self.record, self.sim, self.config
+        rec.status, rec.error, rec.traceback = status, error, trace
+        if status != RunStatus.COMPLETED:
             sim.command(Twist())
             with _ignore_interrupt():
                 rec.referee.observe(sim.advance(CONTROL_PERIOD_S))
         rec.sim_time_s = min(sim.time, config.time_limit_s)
-        rec.wall_time_s = time.perf_counter() - start_wall
-        rec.final_map = mapper.grid()
-        rec.explored_at_s = getattr(controller, "explored_at_s", None)
-        rec.best_trajectory = _best_trajectory(mapper, config.world)
+        rec.wall_time_s = time.perf_counter() - self.start_wall
+        rec.final_map = self.mapper.grid()
+        rec.explored_at_s = getattr(self.controller, "explored_at_s", None)
+        rec.best_trajectory = _best_trajectory(self.mapper, config.world.start)
         rec.metrics = compute_metrics(rec)
         with _ignore_interrupt():
-            watchers.on_end(rec)
-        rec.replay = recorder.data
-    return rec
+            self.watchers.on_end(rec)
+        return rec
+
+
+def run_contest(
+    config: RunConfig,
+    controller: Controller,
+    mapper: Mapper,
+    observers: Sequence[RunObserver] = (),
+    progress: Progress | None = None,
+) -> RunRecord:
+    """Play one contest with ``controller`` and return its record.
+
+    Never raises for controller faults: the record's status says what happened. A
+    ``KeyboardInterrupt`` ends the run with status ``interrupted``; the record is
+    still complete up to that point.
+    """
+    contest = Contest(config, controller, mapper, observers, progress)
+    status, error, trace = RunStatus.COMPLETED, None, None
+    try:
+        contest.start()
+        while not contest.time_up:
+            obs = contest.sense()
+            contest.act(contest.decide(obs))
+        contest.stop_at_limit()
+    except ControllerError as exc:
+        status, error, trace = RunStatus.CONTROLLER_ERROR, str(exc), traceback.format_exc()
+    except KeyboardInterrupt:
+        status, error = RunStatus.INTERRUPTED, "interrupted by the user"
+    except Exception as exc:  # a fault of ours: keep what we have, report it
+        status, error, trace = RunStatus.CRASHED, repr(exc), traceback.format_exc()
+    return contest.finish(status, error, trace)
 
 
 def make_governor(config: RunConfig) -> SpeedGovernor | bool:
     """The speed governor of a run, from ``config.governor``."""
     if config.governor not in GOVERNOR_MODES:
-        raise InputError(f"--governor: unknown mode '{config.governor}' "
+        raise InputError(f"unknown governor mode '{config.governor}' "
                          f"(expected {', '.join(GOVERNOR_MODES)})")
     if config.governor == "off":
         return False
@@ -154,39 +208,24 @@ def make_governor(config: RunConfig) -> SpeedGovernor | bool:
                                         hidden_low_walls=config.governor == "strict"))
 
 
-def _best_trajectory(mapper, world: World) -> np.ndarray | None:
+def _best_trajectory(mapper, start: Pose2D) -> np.ndarray | None:
     """The mapper's winning-particle trajectory placed in the world (None if it has none)."""
     history = getattr(mapper, "trajectory", None)
     if not callable(history):
         return None
     rows = np.asarray(history(), dtype=float).reshape(-1, 4)
-    return np.array([(t, *to_world(world, x, y, yaw)) for t, x, y, yaw in rows]).reshape(-1, 4)
+    return np.array([(t, *start.compose(Pose2D(x, y, yaw)).as_tuple())
+                     for t, x, y, yaw in rows]).reshape(-1, 4)
 
 
-def trajectory_table(rec: RunRecord) -> tuple[np.ndarray, tuple[str, ...]]:
-    """The rows of ``trajectory.csv`` and their column names.
-
-    With a SLAM mapper, ``best_x, best_y, best_yaw`` follow the final winning
-    particle's trajectory (held from each of its scans to the next; NaN before the first).
-    """
-    traj = np.asarray(rec.trajectory, dtype=float).reshape(-1, len(TRAJECTORY_COLUMNS))
-    best = rec.best_trajectory
-    if best is None:
-        return traj, TRAJECTORY_COLUMNS
-    if len(best) == 0:  # the mapper never took a scan (an open floor, say)
-        held = np.full((len(traj), 3), np.nan)
-    else:
-        k = np.searchsorted(best[:, 0], traj[:, 0], side="right") - 1
-        held = np.where((k >= 0)[:, None], best[np.maximum(k, 0), 1:4], np.nan)
-    return np.hstack([traj, held]), (*TRAJECTORY_COLUMNS, "best_x", "best_y", "best_yaw")
-
-
-def pose_errors(trajectory: list[tuple[float, ...]]) -> tuple[float | None, float | None]:
+def pose_errors(trajectory: list[TrajectoryRow]) -> tuple[float | None, float | None]:
     """RMS and final distance between the estimated and the true position (m)."""
-    traj = np.asarray(trajectory, dtype=float).reshape(-1, len(TRAJECTORY_COLUMNS))
+    traj = np.asarray(trajectory, dtype=float).reshape(-1, len(TrajectoryRow._fields))
     if len(traj) == 0:
         return None, None
-    err = np.hypot(traj[:, 7] - traj[:, 1], traj[:, 8] - traj[:, 2])
+    col = TrajectoryRow._fields.index
+    err = np.hypot(traj[:, col("est_x")] - traj[:, col("true_x")],
+                   traj[:, col("est_y")] - traj[:, col("true_y")])
     err = err[np.isfinite(err)]
     if len(err) == 0:
         return None, None
@@ -201,56 +240,6 @@ class _ignore_interrupt:
         return exc_type is KeyboardInterrupt
 
 
-def _loop(
-    sim: Simulator,
-    stack: RobotStack,
-    rec: RunRecord,
-    progress,
-    watchers: ObserverGroup,
-    start_wall: float,
-) -> None:
-    cfg = rec.config
-    world = cfg.world
-    limit = cfg.time_limit_s
-    next_coverage = 0.0
-    n_steps = int(round(limit / CONTROL_PERIOD_S))
-    for _ in range(n_steps):
-        now = sim.time
-        odom = sim.odometry()
-        result = stack.step(now, sim.scan(), sim.bumpers(), odom)
-        cmd = result.command
-        sim.command(cmd)
-        truth = sim.truth()
-        pose = result.observation.pose
-        est = to_world(world, pose.x, pose.y, pose.yaw) if pose else (math.nan,) * 3
-        rec.trajectory.append(
-            (now, truth.x, truth.y, truth.yaw, *to_world(world, odom.x, odom.y, odom.yaw), *est,
-             cmd.linear_x, cmd.angular_z)
-        )
-        coverage = None
-        if now >= next_coverage - 1e-9:
-            coverage = rec.scorer.coverage(result.observation.map)
-            rec.coverage_t.append(now)
-            rec.coverage.append(coverage)
-            next_coverage += COVERAGE_PERIOD_S
-            if progress is not None:
-                wall = time.perf_counter() - start_wall
-                progress(now, coverage, now / wall if wall > 0 else 0.0)
-        watchers.on_step(
-            StepFrame(now, truth, result.observation, cmd, controller_status(stack.controller),
-                      coverage)
-        )
-        rec.referee.observe(sim.advance(CONTROL_PERIOD_S))
-    # Time is up: the robot is commanded to zero; the referee sees whether it still moves.
-    rec.sim_time_s = sim.time
-    rec.coverage_t.append(sim.time)
-    rec.coverage.append(rec.scorer.coverage(stack.mapper.grid()))
-    sim.command(Twist())
-    for _ in range(int(round(AFTER_LIMIT_S / CONTROL_PERIOD_S))):
-        sim.command(Twist())
-        rec.referee.observe(sim.advance(CONTROL_PERIOD_S))
-
-
 def _none_if_nan(v):
     return None if v is None or (isinstance(v, float) and not math.isfinite(v)) else v
 
@@ -262,11 +251,11 @@ def compute_metrics(rec: RunRecord) -> dict:
     final_cov = scorer.coverage(rec.final_map) if rec.final_map is not None else 0.0
     accuracy = scorer.map_accuracy(rec.final_map) if rec.final_map is not None else math.nan
     metrics = {
-        "status": rec.status,
+        "status": str(rec.status),
         "world": cfg.world.source or cfg.world.name,
         "world_name": cfg.world.name,
-        "controller": cfg.controller,
-        "mapper": cfg.mapper,
+        "controller": cfg.controller_name,
+        "mapper": cfg.mapper_name,
         "odometry_noise": cfg.odometry_noise,
         "seed": cfg.seed,
         "time_limit_s": cfg.time_limit_s,
@@ -296,25 +285,3 @@ def compute_metrics(rec: RunRecord) -> dict:
     if rec.error:
         metrics["error"] = rec.error
     return metrics
-
-
-def write_outputs(rec: RunRecord, out_dir: Path) -> None:
-    """Write metrics.json, map.pgm/.yaml, trajectory.csv, report.png, report.html (and the
-    traceback)."""
-    from turtlescout.outputs.html_report import save_html_report
-    from turtlescout.outputs.mapfiles import write_ros_map
-    from turtlescout.outputs.report import save_report
-
-    out_dir.mkdir(parents=True, exist_ok=True)
-    (out_dir / "metrics.json").write_text(json.dumps(rec.metrics, indent=1) + "\n")
-    if rec.traceback:
-        (out_dir / "traceback.txt").write_text(rec.traceback)
-    if rec.final_map is not None:
-        write_ros_map(rec.final_map, out_dir / "map")
-    table, columns = trajectory_table(rec)
-    np.savetxt(
-        out_dir / "trajectory.csv", table, delimiter=",", fmt="%.5f",
-        header=",".join(columns), comments="",
-    )
-    save_report(rec, out_dir / "report.png")
-    save_html_report(rec, out_dir / "report.html")

@@ -113,17 +113,11 @@ class Scorer:
 
     def world_to_map(self, wx: np.ndarray, wy: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """World coordinates to the robot's map frame (the inverse of the start pose)."""
-        s = self.world.start
-        c, sn = math.cos(s.yaw), math.sin(s.yaw)
-        dx, dy = np.asarray(wx) - s.x, np.asarray(wy) - s.y
-        return c * dx + sn * dy, -sn * dx + c * dy
+        return self.world.start.apply_inverse(np.asarray(wx), np.asarray(wy))
 
     def map_to_world(self, mx: np.ndarray, my: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Robot map-frame coordinates to the world: ``start ∘ (mx, my)``."""
-        s = self.world.start
-        c, sn = math.cos(s.yaw), math.sin(s.yaw)
-        mx, my = np.asarray(mx), np.asarray(my)
-        return s.x + c * mx - sn * my, s.y + sn * mx + c * my
+        return self.world.start.apply(np.asarray(mx), np.asarray(my))
 
     def coverage(self, grid: OccupancyGrid) -> float:
         """Fraction of the explorable cells that ``grid`` marks as known.

@@ -12,15 +12,13 @@ import json
 import math
 from importlib import resources
 from pathlib import Path
-from typing import TYPE_CHECKING
 
 import numpy as np
 
 from turtlescout import turtlebot2 as tb
+from turtlescout.contest.records import RunRecord
+from turtlescout.outputs.replay_data import ReplayData
 from turtlescout.world.model import World
-
-if TYPE_CHECKING:
-    from turtlescout.contest.runner import RunRecord
 
 DATA_MARKER = "/*REPORT_DATA*/null"
 VIEW_MARGIN_M = 0.3
@@ -32,8 +30,8 @@ def report_template() -> str:
         encoding="utf-8")
 
 
-def report_data(rec: RunRecord) -> dict:
-    """Everything the page shows, as JSON-ready values."""
+def report_data(rec: RunRecord, replay: ReplayData | None = None) -> dict:
+    """Everything the page shows, as JSON-ready values (``replay`` animates it)."""
     world = rec.config.world
     metrics = {k: _finite(v) for k, v in rec.metrics.items() if k not in ("coverage_curve",
                                                                        "bumps")}
@@ -44,7 +42,7 @@ def report_data(rec: RunRecord) -> dict:
         "explorable": _explorable(rec),
         "robotRadius": tb.BASE_RADIUS,
         "timeLimit": rec.config.time_limit_s,
-        "replay": rec.replay.to_dict() if rec.replay is not None else None,
+        "replay": replay.to_dict() if replay is not None else None,
     }
 
 
@@ -90,6 +88,6 @@ def render_html(data: dict) -> str:
     return page.replace(DATA_MARKER, blob, 1)
 
 
-def save_html_report(rec: RunRecord, path: Path) -> None:
-    """Write ``report.html`` for a run."""
-    Path(path).write_text(render_html(report_data(rec)), encoding="utf-8")
+def save_html_report(rec: RunRecord, path: Path, replay: ReplayData | None = None) -> None:
+    """Write ``report.html`` for a run (with its replay, if recorded)."""
+    Path(path).write_text(render_html(report_data(rec, replay)), encoding="utf-8")

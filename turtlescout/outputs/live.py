@@ -50,13 +50,14 @@ from foxglove.messages import (
 from foxglove.websocket import Capability, WebSocketServer
 
 from turtlescout import turtlebot2 as tb
-from turtlescout.contest.referee import EPISODE_GAP_S
+from turtlescout.contest.records import RunStatus
 from turtlescout.errors import InputError
+from turtlescout.geometry import Pose2D
 from turtlescout.msgs import OccupancyGrid
 
 if TYPE_CHECKING:
     from turtlescout.contest.observers import StepFrame
-    from turtlescout.contest.runner import RunConfig, RunRecord
+    from turtlescout.contest.records import RunConfig, RunRecord
 
 WORLD, MAP, ODOM, BASE = "world", "map", "odom", "base_footprint"
 MAP_PERIOD_S = 0.5  # publish the map at most this often (sim time), when it changed
@@ -121,17 +122,6 @@ def quat(yaw: float) -> Quaternion:
 
 def pose3(x: float, y: float, yaw: float = 0.0, z: float = 0.0) -> Pose:
     return Pose(position=Vector3(x=x, y=y, z=z), orientation=quat(yaw))
-
-
-def compose(a: tuple[float, float, float], b: tuple[float, float, float]):
-    """Planar pose ``a ∘ b``."""
-    c, s = math.cos(a[2]), math.sin(a[2])
-    return a[0] + c * b[0] - s * b[1], a[1] + s * b[0] + c * b[1], a[2] + b[2]
-
-
-def invert(a: tuple[float, float, float]):
-    c, s = math.cos(a[2]), math.sin(a[2])
-    return -c * a[0] - s * a[1], s * a[0] - c * a[1], -a[2]
 
 
 def transform(t: float, parent: str, child: str, x: float, y: float, yaw: float,
@@ -244,7 +234,6 @@ class FoxglovePublisher:
         self._path, self._true_path = _Path(), _Path()
         self._status: str | None = None
         self._bumps: list[tuple[float, float, bool]] = []
-        self._last_contact: dict[int, float] = {}
 
     def log(self, topic: str, msg, t: float) -> None:
         """Log ``msg`` (a foxglove message, a JSON dict or bytes) at sim time ``t``."""
@@ -284,19 +273,18 @@ class FoxglovePublisher:
         self.log("/truth/arena", arena_scene(world), 0.0)
         self.log("/robot", robot_scene(), 0.0)
         self.log("/bumps", SceneUpdate(), 0.0)
-        self.text(0.0, f"start: {config.controller} on {world.name or world.source} "
-                       f"({config.mapper} mapper, {config.odometry_noise} odometry, "
+        self.text(0.0, f"start: {config.controller_name} on {world.name or world.source} "
+                       f"({config.mapper_name} mapper, {config.odometry_noise} odometry, "
                        f"seed {config.seed})")
 
     def on_step(self, frame: StepFrame) -> None:
         t, obs, truth = frame.time, frame.observation, frame.truth
         odom = obs.odom
-        pose = obs.pose
-        in_map = (pose.x, pose.y, pose.yaw) if pose else (odom.x, odom.y, odom.yaw)
+        in_map = obs.best_pose().as_tuple()
         odom3 = (odom.x, odom.y, odom.yaw)
         if self.wanted("/tf"):
-            mx, my, myaw = compose(in_map, invert(odom3))
-            self.log("/tf", transform(t, MAP, ODOM, mx, my, myaw), t)
+            map_to_odom = Pose2D(*in_map).compose(Pose2D(*odom3).inverse())
+            self.log("/tf", transform(t, MAP, ODOM, *map_to_odom.as_tuple()), t)
             self.log("/tf", transform(t, ODOM, BASE, *odom3), t)
         if obs.scan is not None and self.wanted("/scan"):
             scan = obs.scan
@@ -330,15 +318,16 @@ class FoxglovePublisher:
             self._status = frame.controller_status
             if self._status is not None:
                 self.text(t, self._status)
-        self._watch_contacts(t, truth)
+        self._mark_bumps(t, frame.bumps)
 
     def on_end(self, record: RunRecord) -> None:
         t = record.sim_time_s
+        self._mark_bumps(t, record.referee.bumps[len(self._bumps):])
         if record.final_map is not None:
             self.log("/map", grid_message(record.final_map, t), t)
         self._publish_paths(t)
         m = record.metrics
-        level = LogLevel.Info if record.status == "completed" else LogLevel.Warning
+        level = LogLevel.Info if record.status == RunStatus.COMPLETED else LogLevel.Warning
         self.text(t, f"end: {record.status}, coverage {100 * m.get('coverage', 0):.1f}%, "
                      f"{m.get('visible_collisions', 0)} collisions, "
                      f"{m.get('invisible_bumps', 0)} low-wall bumps", level)
@@ -347,19 +336,14 @@ class FoxglovePublisher:
         self.log("/path", self._path.message(t, MAP), t)
         self.log("/truth/path", self._true_path.message(t, WORLD), t)
 
-    def _watch_contacts(self, t: float, truth) -> None:
-        """Bump marks: a new contact episode with an obstacle, as the referee counts them."""
-        new = False
-        for c in truth.contacts:
-            if t - self._last_contact.get(c.obstacle, -math.inf) > EPISODE_GAP_S:
-                ob = self.world.obstacles[c.obstacle]
-                self._bumps.append((c.x, c.y, ob.visible))
-                what = "collision with" if ob.visible else "bumped low wall"
-                self.text(t, f"{what} {ob.name or f'obstacle {c.obstacle}'}",
-                          LogLevel.Warning)
-                new = True
-            self._last_contact[c.obstacle] = t
-        if new:
+    def _mark_bumps(self, t: float, bumps) -> None:
+        """Bump marks: the contact episodes the referee counted (so /bumps is the score)."""
+        for b in bumps:
+            ob = self.world.obstacles[b.obstacle]
+            self._bumps.append((b.x, b.y, b.visible))
+            what = "collision with" if b.visible else "bumped low wall"
+            self.text(t, f"{what} {ob.name or f'obstacle {b.obstacle}'}", LogLevel.Warning)
+        if bumps:
             spheres = [SpherePrimitive(pose=pose3(x, y, 0.0, 0.1),
                                        size=Vector3(x=0.1, y=0.1, z=0.1),
                                        color=COLLISION if visible else BUMP)
@@ -391,7 +375,7 @@ def start_live_server(host: str, port: int, context: foxglove.Context,
             message_backlog_size=BACKLOG,
         )
     except (RuntimeError, OSError) as exc:
-        raise InputError(f"--live: cannot serve on {host}:{port}: "
+        raise InputError(f"cannot serve on {host}:{port}: "
                          f"{str(exc).removeprefix('FoxgloveError: ')}") from None
 
 
@@ -452,7 +436,7 @@ def parse_speed(text: str) -> float | None:
     except ValueError:
         value = math.nan
     if not (math.isfinite(value) and value > 0):
-        raise InputError(f"--speed: expected a positive number or 'max', got '{text}'")
+        raise InputError(f"expected a positive number or 'max', got '{text}'")
     return value
 
 

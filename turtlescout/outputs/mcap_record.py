@@ -31,7 +31,7 @@ from turtlescout.outputs.live import (
 
 if TYPE_CHECKING:
     from turtlescout.contest.observers import StepFrame
-    from turtlescout.contest.runner import RunConfig, RunRecord
+    from turtlescout.contest.records import RunConfig, RunRecord
 
 MCAP_MAGIC = b"\x89MCAP0\r\n"
 # A chunk is finished every FLUSH_PERIOD_S of wall time, or at CHUNK_SIZE bytes before
@@ -45,11 +45,11 @@ def check_record_path(path: Path) -> Path:
     """A path the recording can be written to, or a one-line :class:`InputError`."""
     path = Path(path)
     if path.suffix.lower() != ".mcap":
-        raise InputError(f"--record {path}: expected a file name ending in .mcap")
+        raise InputError(f"{path}: expected a file name ending in .mcap")
     if not path.parent.is_dir():
-        raise InputError(f"--record {path}: directory {path.parent} does not exist")
+        raise InputError(f"{path}: directory {path.parent} does not exist")
     if path.is_dir():
-        raise InputError(f"--record {path}: is a directory")
+        raise InputError(f"{path}: is a directory")
     return path
 
 
@@ -65,7 +65,7 @@ class McapRecorder:
             self.writer = foxglove.open_mcap(self.path, allow_overwrite=True,
                                              context=self.context, writer_options=options)
         except OSError as exc:
-            raise InputError(f"--record {path}: {exc.strerror or exc}") from None
+            raise InputError(f"{path}: {exc.strerror or exc}") from None
         self.publisher = FoxglovePublisher(self.context)
         self._last_flush = time.perf_counter()
         self._closed = False
@@ -73,7 +73,7 @@ class McapRecorder:
     def on_start(self, config: RunConfig) -> None:
         self.publisher.on_start(config)
         self.writer.write_metadata("turtlescout", {
-            "controller": config.controller, "mapper": config.mapper,
+            "controller": config.controller_name, "mapper": config.mapper_name,
             "world": config.world.source or config.world.name, "seed": str(config.seed),
             "odometry_noise": config.odometry_noise, "time_limit_s": str(config.time_limit_s),
         })

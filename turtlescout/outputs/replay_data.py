@@ -24,7 +24,7 @@ from turtlescout.msgs import OccupancyGrid
 
 if TYPE_CHECKING:
     from turtlescout.contest.observers import StepFrame
-    from turtlescout.contest.runner import RunConfig, RunRecord
+    from turtlescout.contest.records import RunConfig, RunRecord
 
 CAPTURE_PERIOD_S = 0.2  # poses and scan at 5 Hz
 MAP_PERIOD_S = 0.4  # map deltas at 2.5 Hz ...

@@ -15,7 +15,7 @@ from turtlescout.msgs import OccupancyGrid
 from turtlescout.outputs.figures import draw_arena
 
 if TYPE_CHECKING:
-    from turtlescout.contest.runner import RunRecord
+    from turtlescout.contest.records import RunRecord
 
 # RViz-like map colours: unknown, free, occupied.
 MAP_CMAP = ListedColormap(["#8c9ba5", "#f5f5f0", "#1a1a1a"])

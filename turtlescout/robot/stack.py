@@ -1,7 +1,9 @@
 """The robot stack: messages in, velocity command out.
 
 This is the piece that would run on a real TurtleBot: it is fed sensor messages,
-keeps the map, asks the controller for a command and checks it.
+keeps the map, asks the controller for a command and checks it. Each step is
+:meth:`RobotStack.sense`, :meth:`RobotStack.decide` and :meth:`RobotStack.govern`;
+an agent that picks its own commands (the Gymnasium environment) skips ``decide``.
 """
 
 from __future__ import annotations
@@ -22,7 +24,6 @@ class ControllerError(Exception):
 @dataclass
 class StepResult:
     command: Twist  # what goes to the base, after the governor
-    requested: Twist  # what the controller asked for
     observation: Observation
 
 
@@ -30,12 +31,13 @@ class RobotStack:
     """Mapper + controller + speed governor, stepped at the control rate.
 
     ``governor=None`` builds the default governor for ``info.time_limit_s``;
-    pass ``governor=False`` to drive without one.
+    pass ``governor=False`` to drive without one. ``controller=None`` makes a stack
+    whose commands come from outside (through :meth:`govern`).
     """
 
     def __init__(
         self,
-        controller: Controller,
+        controller: Controller | None,
         mapper: Mapper,
         info: ControllerInfo,
         governor: SpeedGovernor | bool | None = None,
@@ -46,16 +48,18 @@ class RobotStack:
         if governor is None or governor is True:
             governor = SpeedGovernor(GovernorConfig(time_limit_s=info.time_limit_s))
         self.governor: SpeedGovernor | None = governor or None
-        try:
-            controller.reset(info)
-        except Exception as exc:
-            raise ControllerError(f"reset() raised {type(exc).__name__}: {exc}") from exc
+        if controller is not None:
+            try:
+                controller.reset(info)
+            except Exception as exc:
+                raise ControllerError(f"reset() raised {type(exc).__name__}: {exc}") from exc
 
-    def step(
+    def sense(
         self, time: float, scan: LaserScan | None, bumpers: BumperStates, odom: Odometry
-    ) -> StepResult:
+    ) -> Observation:
+        """Update the map with the messages and return what a controller sees."""
         self.mapper.update(scan, odom, bumpers)
-        obs = Observation(
+        return Observation(
             time=time,
             scan=scan,
             bumpers=bumpers,
@@ -63,13 +67,35 @@ class RobotStack:
             map=self.mapper.grid(),
             pose=self.mapper.pose(),
         )
+
+    def decide(self, obs: Observation) -> Twist:
+        """The controller's command, checked (raises :class:`ControllerError`)."""
+        assert self.controller is not None, "a stack without a controller cannot decide"
         try:
             cmd = self.controller.step(obs)
         except Exception as exc:
             raise ControllerError(f"step() raised {type(exc).__name__}: {exc}") from exc
-        if not isinstance(cmd, Twist):
-            raise ControllerError(f"step() returned {type(cmd).__name__}, expected Twist")
-        if not (math.isfinite(cmd.linear_x) and math.isfinite(cmd.angular_z)):
-            raise ControllerError(f"step() returned a non-finite command {cmd}")
-        safe = self.governor.filter(cmd, obs) if self.governor else cmd
-        return StepResult(safe, cmd, obs)
+        return check_command(cmd)
+
+    def govern(self, obs: Observation, cmd: Twist) -> Twist:
+        """What goes to the base: ``cmd`` through the speed governor (if any)."""
+        return self.governor.filter(cmd, obs) if self.governor else cmd
+
+    def step(
+        self, time: float, scan: LaserScan | None, bumpers: BumperStates, odom: Odometry
+    ) -> StepResult:
+        obs = self.sense(time, scan, bumpers, odom)
+        return StepResult(self.govern(obs, self.decide(obs)), obs)
+
+
+def check_command(cmd) -> Twist:
+    """``cmd`` if it is a finite :class:`Twist`, else :class:`ControllerError`."""
+    if not isinstance(cmd, Twist):
+        raise ControllerError(f"step() returned {type(cmd).__name__}, expected Twist")
+    try:
+        finite = math.isfinite(cmd.linear_x) and math.isfinite(cmd.angular_z)
+    except TypeError:
+        raise ControllerError(f"step() returned a Twist with non-numeric fields {cmd}") from None
+    if not finite:
+        raise ControllerError(f"step() returned a non-finite command {cmd}")
+    return cmd

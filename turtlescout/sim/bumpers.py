@@ -2,9 +2,8 @@
 
 from __future__ import annotations
 
-import math
-
 from turtlescout import turtlebot2 as tb
+from turtlescout.geometry import wrap_angle
 from turtlescout.msgs import Bumper
 
 
@@ -14,7 +13,7 @@ def bumper_for_bearing(bearing: float) -> Bumper | None:
     LEFT for (30°, 90°], CENTER for [-30°, 30°], RIGHT for [-90°, -30°);
     contacts behind the robot press nothing.
     """
-    b = math.atan2(math.sin(bearing), math.cos(bearing))
+    b = wrap_angle(bearing)
     if -tb.BUMPER_SECTOR_EDGE <= b <= tb.BUMPER_SECTOR_EDGE:
         return Bumper.CENTER
     if tb.BUMPER_SECTOR_EDGE < b <= tb.BUMPER_SECTOR_LIMIT:

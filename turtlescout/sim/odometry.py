@@ -15,6 +15,7 @@ import numpy as np
 
 from turtlescout import turtlebot2 as tb
 from turtlescout.errors import InputError
+from turtlescout.geometry import wrap_angle
 from turtlescout.msgs import Odometry
 
 
@@ -63,7 +64,7 @@ def noise_profile(name: str) -> OdometryNoise:
         return NOISE_PROFILES[name]
     except KeyError:
         known = ", ".join(NOISE_PROFILES)
-        raise InputError(f"--odometry-noise: unknown profile '{name}' (expected {known})") from None
+        raise InputError(f"unknown odometry noise profile '{name}' (expected {known})") from None
 
 
 # Calibration errors (radius, mismatch) are fixed per run: their share of the variance
@@ -74,10 +75,6 @@ CALIBRATION_ANGLE = 1.0  # rad
 # The encoders' own physical slip, which no profile models but MuJoCo's wheels have:
 # relative error per wheel, counted as the calibration errors are.
 PHYSICAL_SLIP = 0.002
-
-
-def wrap_angle(a: float) -> float:
-    return math.atan2(math.sin(a), math.cos(a))
 
 
 class OdometryModel:

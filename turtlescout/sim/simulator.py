@@ -9,6 +9,7 @@ import mujoco
 import numpy as np
 
 from turtlescout import turtlebot2 as tb
+from turtlescout.geometry import Pose2D, wrap_angle
 from turtlescout.msgs import (
     Bumper,
     BumperEvent,
@@ -20,7 +21,7 @@ from turtlescout.msgs import (
 )
 from turtlescout.sim.bumpers import bumper_for_bearing
 from turtlescout.sim.model import TIMESTEP, build_mjcf
-from turtlescout.sim.odometry import OdometryModel, noise_profile, wrap_angle
+from turtlescout.sim.odometry import OdometryModel, noise_profile
 from turtlescout.sim.scan import DepthScanner
 from turtlescout.world.model import World
 
@@ -146,10 +147,8 @@ class Simulator:
         return TruthState(self.time, x, y, yaw, v_forward, float(d.qvel[5]), self._contacts)
 
     def _true_relative(self, x: float, y: float, yaw: float) -> tuple[float, float, float]:
-        s = self.world.start
-        c, sn = math.cos(s.yaw), math.sin(s.yaw)
-        dx, dy = x - s.x, y - s.y
-        return c * dx + sn * dy, -sn * dx + c * dy, wrap_angle(yaw - s.yaw)
+        """The true pose in the frame of the start pose (where ``odom`` starts)."""
+        return self.world.start.relative(Pose2D(x, y, yaw)).as_tuple()
 
     def _read_contacts(self) -> tuple[Contact, ...]:
         d = self.data

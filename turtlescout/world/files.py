@@ -26,8 +26,8 @@ import yaml
 
 from turtlescout.errors import input_error
 from turtlescout.turtlebot2 import BASE_RADIUS
-from turtlescout.world.geometry import min_signed_distance, signed_distance
 from turtlescout.world.model import Obstacle, Pose2D, World
+from turtlescout.world.shapes import min_signed_distance, signed_distance
 
 FORMAT = "turtlescout-world/1"
 

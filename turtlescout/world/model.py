@@ -5,16 +5,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+from turtlescout.geometry import Pose2D
 from turtlescout.turtlebot2 import SCAN_HEIGHT
-
-
-@dataclass(frozen=True)
-class Pose2D:
-    """A planar pose: position in metres, yaw in radians (counter-clockwise)."""
-
-    x: float
-    y: float
-    yaw: float = 0.0
 
 
 @dataclass(frozen=True)

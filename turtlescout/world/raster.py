@@ -7,8 +7,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import ndimage
 
-from turtlescout.world.geometry import min_signed_distance, touched_cells
 from turtlescout.world.model import Obstacle, World
+from turtlescout.world.shapes import min_signed_distance, touched_cells
 
 EIGHT_CONNECTED = np.ones((3, 3), dtype=bool)
 
@@ -153,7 +153,7 @@ def obstacle_cells(
 ) -> np.ndarray:
     """Boolean mask of the grid cells touched by any of ``obstacles``.
 
-    See :func:`~turtlescout.world.geometry.touched_cells` for the grid convention.
+    See :func:`~turtlescout.world.shapes.touched_cells` for the grid convention.
     """
     mask = np.zeros(shape, dtype=bool)
     for ob in obstacles:

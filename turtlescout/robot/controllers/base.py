@@ -2,12 +2,12 @@
 
 from __future__ import annotations
 
-import importlib
 from dataclasses import dataclass
 from typing import Protocol, runtime_checkable
 
 from turtlescout.errors import InputError
 from turtlescout.msgs import Observation, Twist
+from turtlescout.robot.specs import import_class
 
 
 @dataclass(frozen=True)
@@ -45,26 +45,24 @@ CONTROLLERS = {
 DEFAULT_CONTROLLER = "frontier"
 
 
-def load_controller(spec: str) -> Controller:
-    """Instantiate a controller from a built-in name or ``package.module:Class``."""
-    target = CONTROLLERS.get(spec, spec)
-    if ":" not in target:
-        known = ", ".join(CONTROLLERS)
-        raise InputError(
-            f"--controller: unknown controller '{spec}' (expected {known} or module:Class)"
-        )
-    module_name, _, class_name = target.partition(":")
-    try:
-        module = importlib.import_module(module_name)
-    except ImportError as exc:
-        raise InputError(f"--controller: cannot import module '{module_name}': {exc}") from None
-    cls = getattr(module, class_name, None)
-    if cls is None:
-        raise InputError(f"--controller: module '{module_name}' has no class '{class_name}'")
-    try:
-        controller = cls()
-    except Exception as exc:
-        raise InputError(f"--controller: {target}() failed: {exc}") from None
-    if not all(callable(getattr(controller, m, None)) for m in ("reset", "step")):
-        raise InputError(f"--controller: {target} must define reset(info) and step(obs)")
-    return controller
+def load_controller(spec) -> Controller:
+    """A controller from a built-in name, a ``package.module:Class`` string, a class or
+    an instance (returned as it is).
+
+    Raises
+    ------
+    InputError
+        An unknown name, a module or class that cannot be loaded, a class whose
+        constructor fails, or an object without ``reset(info)`` and ``step(obs)``.
+    """
+    if isinstance(spec, str):
+        spec = import_class(CONTROLLERS.get(spec, spec), "controller", CONTROLLERS)
+    if isinstance(spec, type):
+        try:
+            spec = spec()
+        except Exception as exc:
+            raise InputError(f"controller {spec.__qualname__}() failed: {exc}") from None
+    if not all(callable(getattr(spec, m, None)) for m in ("reset", "step")):
+        raise InputError(f"controller {type(spec).__qualname__} must define reset(info) "
+                         "and step(obs)")
+    return spec

@@ -37,13 +37,23 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from turtlescout import turtlebot2 as tb
+from turtlescout.geometry import Pose2D, wrap_angle
 from turtlescout.msgs import Observation, OccupancyGrid, Twist
+from turtlescout.robot.body import BUMPER_BEARING, bump_point, pressed_bumpers
 from turtlescout.robot.controllers.base import ControllerInfo
 from turtlescout.robot.planning.costmap import CostmapParams, build_costmap
-from turtlescout.robot.planning.pure_pursuit import pursue, wrap
+from turtlescout.robot.planning.pure_pursuit import pursue
 from turtlescout.robot.planning.travel_time import TravelTimes
 from turtlescout.robot.planning.viewpoints import Viewpoint, ViewpointParams, rank_viewpoints
 from turtlescout.robot.safety.governor import scan_clearance
+
+# A bump wall's points lie 3 cm beyond the body edge: the middle of the segment
+# marked in the costmap. (The governor remembers its bump points 1 cm nearer; nothing
+# records why they differ.)
+BUMP_RADIUS = tb.BASE_RADIUS + 0.03
+# Points of the wall segment marked at a bump. ``_do_plan`` removes exactly these
+# again (keeping the contact point) when the guessed wall may have cut the robot off.
+BUMP_WALL_POINTS = 13
 
 
 @dataclass(frozen=True)
@@ -126,6 +136,17 @@ def _known_near(grid: OccupancyGrid, x: float, y: float, radius: float = 1.0) ->
     return int(np.count_nonzero(win != OccupancyGrid.UNKNOWN))
 
 
+def _reachable_cells(times: TravelTimes) -> int:
+    """Cells the plan's travel times reach."""
+    return int(np.count_nonzero(np.isfinite(times.seconds)))
+
+
+def _in_pocket(cm, times: TravelTimes) -> bool:
+    """Whether the plan reaches under a quarter of its costmap's traversable cells: the
+    robot is boxed into a pocket of the costmap (by a bump wall, say)."""
+    return _reachable_cells(times) < 0.25 * np.count_nonzero(cm.traversable)
+
+
 class Frontier:
     """The frontier explorer; see the module docstring. Parameters: :class:`FrontierParams`."""
 
@@ -180,27 +201,20 @@ class Frontier:
         self.state, self._since = state, now
         self.status = status or state.value
 
-    def _pose(self, obs: Observation) -> tuple[float, float, float]:
-        p = obs.pose
-        return (p.x, p.y, p.yaw) if p is not None else (obs.odom.x, obs.odom.y, obs.odom.yaw)
-
     def _remember_bump(self, obs: Observation) -> None:
         """Mark what the bumper hit: a short wall across the bumper's bearing.
 
         The scan never sees low walls, and they are walls, so the mark is a segment
         of ``2 * bump_wall_half`` along the tangent at the contact point.
         """
-        x, y, yaw = self._pose(obs)
-        b = obs.bumpers
+        x, y, yaw = obs.best_pose().as_tuple()
         half = self.params.bump_wall_half
-        for pressed, bearing in ((b.left, 60.0), (b.center, 0.0), (b.right, -60.0)):
-            if pressed:
-                a = yaw + math.radians(bearing)
-                r = tb.BASE_RADIUS + 0.03
-                px, py = x + r * math.cos(a), y + r * math.sin(a)
-                self._last_bump = (len(self.bumps), (px, py))
-                for s in np.linspace(-half, half, 13):
-                    self.bumps.append((px - s * math.sin(a), py + s * math.cos(a)))
+        for bumper in pressed_bumpers(obs.bumpers):
+            a = yaw + BUMPER_BEARING[bumper]
+            px, py = bump_point(x, y, a, BUMP_RADIUS)
+            self._last_bump = (len(self.bumps), (px, py))
+            for s in np.linspace(-half, half, BUMP_WALL_POINTS):
+                self.bumps.append((px - s * math.sin(a), py + s * math.cos(a)))
 
     def _plan(self, obs: Observation, tier: str = "full"):
         """Costmap, travel times and ranked viewpoints (the current goal among them).
@@ -209,7 +223,7 @@ class Frontier:
         radius, ``bare_inflation``: a way out of a pocket, or a last view, that the full
         margins close off) or ``"optimistic"`` (bare margins, unknown cells free).
         """
-        x, y, yaw = self._pose(obs)
+        x, y, yaw = obs.best_pose().as_tuple()
         bumps = np.asarray(self.bumps) if self.bumps else None
         params, views = self._costmap_params, self.params.viewpoints
         if tier != "full":
@@ -315,17 +329,17 @@ class Frontier:
         """
         yaw = obs.odom.yaw
         if self._last_yaw is not None:
-            self._look_spun += abs(wrap(yaw - self._last_yaw))
+            self._look_spun += abs(wrap_angle(yaw - self._last_yaw))
         self._last_yaw = yaw
         if self._look_spun < 2 * math.pi:
             return True
         if not self._spin_done:
             self._spin_done = True
-            self.spins.append(self._pose(obs)[:2])
+            self.spins.append(obs.best_pose().as_tuple()[:2])
         return False
 
     def _looked_here(self, obs: Observation) -> bool:
-        x, y, _ = self._pose(obs)
+        x, y, _ = obs.best_pose().as_tuple()
         return any(math.hypot(sx - x, sy - y) <= self.params.looked_radius
                    for sx, sy in self.spins)
 
@@ -343,33 +357,30 @@ class Frontier:
             # The wall guessed at the last bump may have cut the robot off: keep only
             # the contact point and look again before calling the arena done.
             start, contact = self._last_bump
-            del self.bumps[start:start + 13]
+            del self.bumps[start:start + BUMP_WALL_POINTS]
             self.bumps.append(contact)
             self._last_bump = None
             cm, times, ranked = self._plan(obs, self._tier)
         if not ranked and not self._looked_here(obs):
             # Never done without a full look around from where the robot stands.
-            x, y, yaw = self._pose(obs)
+            x, y, yaw = obs.best_pose().as_tuple()
             self.goal = Viewpoint(x, y, times.start, yaw, True, 0.0, 0.0, 0.0)
             self._start_look(now)
             return self._do_look(obs)
         if not ranked and self._tier == "full":  # the proof: not even with bare margins
             cm, times, ranked = self._plan(obs, "bare")
             self._tier = "bare"
-        reachable = np.count_nonzero(np.isfinite(times.seconds))
-        reach_m2 = reachable * obs.map.resolution ** 2
+        reach_m2 = _reachable_cells(times) * obs.map.resolution ** 2
         if (not ranked and reach_m2 < self.params.boxed_in_m2
                 and self._optimistic < self.params.optimistic_tries):
             # Boxed in by the unknown: head into it, slowly, looking ahead.
             cm, times, ranked = self._plan(obs, "optimistic")
             self._tier = "optimistic"
-            reachable = np.count_nonzero(np.isfinite(times.seconds))
             if ranked:
                 self._optimistic += 1
         elif ranked or reach_m2 >= self.params.boxed_in_m2:
             self._optimistic = 0
-        if (not ranked and reachable < 0.25 * np.count_nonzero(cm.traversable)
-                and self._boxed_in < 3):
+        if not ranked and _in_pocket(cm, times) and self._boxed_in < 3:
             # Boxed into a pocket of the costmap (after a bump, say): not done yet.
             self._boxed_in += 1
             self._turn_sign = -self._turn_sign
@@ -409,7 +420,7 @@ class Frontier:
     def _do_travel(self, obs: Observation) -> Twist:
         p = self.params
         now = obs.time
-        x, y, yaw = self._pose(obs)
+        x, y, yaw = obs.best_pose().as_tuple()
         goal = self.goal
         if math.hypot(goal.x - x, goal.y - y) < p.arrive_distance:
             self._start_look(now)
@@ -469,8 +480,7 @@ class Frontier:
         if len(rows) == 0:
             return False
         ox, oy = cm.centre(rows + i0, cols + j0)
-        ahead = (ox - x) * math.cos(yaw) + (oy - y) * math.sin(yaw)
-        side = -(ox - x) * math.sin(yaw) + (oy - y) * math.cos(yaw)
+        ahead, side = Pose2D(x, y, yaw).apply_inverse(ox, oy)
         half = p.swept_half_width if self._tier == "full" else p.bare_swept_half_width
         return bool(np.any((ahead > 0) & (ahead < p.swept_length) & (np.abs(side) < half)))
 
@@ -498,7 +508,7 @@ class Frontier:
             if spinning and not timed_out:
                 return Twist(0.0, p.viewpoints.spin_rate)
         else:
-            error = wrap(goal.heading - self._pose(obs)[2])
+            error = wrap_angle(goal.heading - obs.best_pose().yaw)
             if abs(error) > 0.1 and not timed_out:
                 return Twist(0.0, math.copysign(min(p.viewpoints.turn_rate, 2 * abs(error) + 0.2),
                                                 error))

@@ -25,6 +25,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from turtlescout.geometry import wrap_angle
 from turtlescout.msgs import LaserScan, Observation, Twist
 from turtlescout.robot.controllers.base import ControllerInfo
 
@@ -103,10 +104,6 @@ class State(enum.Enum):
 # -- the report's algorithms, as pure functions ----------------------------------------
 
 
-def wrap(a: float) -> float:
-    return math.atan2(math.sin(a), math.cos(a))
-
-
 def side_minima(scan: LaserScan, edge_beams: int) -> tuple[float, float]:
     """(right-side min, left-side min) over the scan halves without the edge beams.
 
@@ -150,11 +147,11 @@ def sort_angles(
     """
     groups: list[list[tuple[float, float]]] = []
     for yaw, dist in maxima:
-        if groups and abs(wrap(yaw - groups[-1][-1][0])) < merge_angle:
+        if groups and abs(wrap_angle(yaw - groups[-1][-1][0])) < merge_angle:
             groups[-1].append((yaw, dist))
         else:
             groups.append([(yaw, dist)])
-    if len(groups) > 1 and abs(wrap(groups[0][0][0] - groups[-1][-1][0])) < merge_angle:
+    if len(groups) > 1 and abs(wrap_angle(groups[0][0][0] - groups[-1][-1][0])) < merge_angle:
         groups[0] = groups.pop() + groups[0]
     best = [max(g, key=lambda m: m[1]) for g in groups]
     return best[:keep]
@@ -162,7 +159,7 @@ def sort_angles(
 
 def is_backward(yaw: float, heading_before: float, tolerance: float) -> bool:
     """Whether ``yaw`` points back the way the robot came: |Δyaw - π| < tolerance."""
-    return abs(abs(wrap(yaw - heading_before)) - math.pi) < tolerance
+    return abs(abs(wrap_angle(yaw - heading_before)) - math.pi) < tolerance
 
 
 def select_direction(
@@ -252,8 +249,8 @@ class Team7:
 
     def _start_turn(self, obs: Observation) -> None:
         """Begin the turn procedure: choose a side, then identify directions."""
-        x, y = _position(obs)
-        self.turn_left = self.memory.side(x, y, self.draw_side())
+        pose = obs.best_pose()
+        self.turn_left = self.memory.side(pose.x, pose.y, self.draw_side())
         self._start_spin(obs, State.IDENTIFY)
 
     def _start_spin(self, obs: Observation, state: State) -> None:
@@ -296,7 +293,7 @@ class Team7:
 
     def _track_spin(self, obs: Observation) -> None:
         if self._last_yaw is not None:
-            self._spun += abs(wrap(obs.odom.yaw - self._last_yaw))
+            self._spun += abs(wrap_angle(obs.odom.yaw - self._last_yaw))
         self._last_yaw = obs.odom.yaw
 
     # -- behaviours
@@ -334,14 +331,14 @@ class Team7:
         target = select_direction(self.directions, self._heading_before,
                                   p.backward_tolerance, self.rng)
         if target is None:  # nothing open anywhere: turn around
-            target = wrap(self._heading_before + math.pi)
+            target = wrap_angle(self._heading_before + math.pi)
         self._target = target
         self._enter(State.ROTATE, f"turn: {len(self.directions)} open directions")
         return self._rotate(obs)
 
     def _rotate(self, obs: Observation) -> Twist:
         p = self.params
-        error = wrap(self._target - obs.odom.yaw)
+        error = wrap_angle(self._target - obs.odom.yaw)
         if abs(error) < p.heading_tolerance:
             return self._start_pause(obs)
         return Twist(0.0, math.copysign(p.rotate_rate, error))
@@ -379,9 +376,3 @@ class Team7:
             return self._identify(obs)
         self._enter(State.FORWARD)
         return self._forward(obs)
-
-
-def _position(obs: Observation) -> tuple[float, float]:
-    if obs.pose is not None:
-        return obs.pose.x, obs.pose.y
-    return obs.odom.x, obs.odom.y

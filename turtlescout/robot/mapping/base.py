@@ -2,10 +2,13 @@
 
 from __future__ import annotations
 
+import inspect
 from typing import Protocol
 
 from turtlescout.errors import InputError
-from turtlescout.msgs import BumperStates, LaserScan, OccupancyGrid, Odometry, Pose
+from turtlescout.geometry import Pose2D
+from turtlescout.msgs import BumperStates, LaserScan, OccupancyGrid, Odometry
+from turtlescout.robot.specs import import_class
 
 
 class Mapper(Protocol):
@@ -19,7 +22,7 @@ class Mapper(Protocol):
         """The current map (cells -1/0/100)."""
         ...
 
-    def pose(self) -> Pose:
+    def pose(self) -> Pose2D:
         """The robot's best pose estimate in the map frame."""
         ...
 
@@ -42,11 +45,29 @@ MAPPERS = {"odometry": _odometry_mapper, "gmapping": _gmapping_mapper}
 DEFAULT_MAPPER = "gmapping"
 
 
-def make_mapper(name: str, seed: int = 0) -> Mapper:
-    """Create a mapper by name, or fail with a one-line error."""
-    try:
-        factory = MAPPERS[name]
-    except KeyError:
-        known = ", ".join(MAPPERS)
-        raise InputError(f"--mapper: unknown mapper '{name}' (expected {known})") from None
-    return factory(seed)
+def make_mapper(spec, seed: int = 0) -> Mapper:
+    """A mapper from a name, a ``package.module:Class`` string, a class or an instance.
+
+    A class is called with ``seed=seed`` if it takes a ``seed`` argument, else with
+    nothing; an instance is returned as it is.
+
+    Raises
+    ------
+    InputError
+        An unknown name, a class that cannot be loaded or built, or an object
+        without ``update``, ``grid`` and ``pose``.
+    """
+    if isinstance(spec, str):
+        if spec in MAPPERS:
+            return MAPPERS[spec](seed)
+        spec = import_class(spec, "mapper", MAPPERS)
+    if isinstance(spec, type):
+        takes_seed = "seed" in inspect.signature(spec).parameters
+        try:
+            spec = spec(seed=seed) if takes_seed else spec()
+        except Exception as exc:
+            raise InputError(f"mapper {spec.__qualname__}() failed: {exc}") from None
+    if not all(callable(getattr(spec, m, None)) for m in ("update", "grid", "pose")):
+        raise InputError(f"mapper {type(spec).__qualname__} must define update(scan, odom, "
+                         "bumpers), grid() and pose()")
+    return spec

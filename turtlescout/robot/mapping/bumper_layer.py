@@ -21,20 +21,16 @@ import numpy as np
 
 from turtlescout import turtlebot2 as tb
 from turtlescout.msgs import Bumper, BumperStates
-
-# Bearing of each sector's middle in the base frame.
-SECTOR_CENTRE = {
-    Bumper.LEFT: 0.5 * (tb.BUMPER_SECTOR_EDGE + tb.BUMPER_SECTOR_LIMIT),
-    Bumper.CENTER: 0.0,
-    Bumper.RIGHT: -0.5 * (tb.BUMPER_SECTOR_EDGE + tb.BUMPER_SECTOR_LIMIT),
-}
+from turtlescout.robot.body import BUMPER_BEARING, bump_point, pressed_bumpers
 
 
 @dataclass(frozen=True)
 class BumperLayerParams:
     """Where a press marks cells.
 
-    ``reach`` are the radii beyond the base edge that are marked (m);
+    ``reach`` are the radii beyond the base edge that are marked (m; a band 2-5 cm
+    deep rather than the single point of the governor and the frontier explorer, so
+    that the cells just beyond the edge are marked without gaps);
     ``half_width`` the half-angle of the marked arc around the sector's middle
     (rad: the sectors are 60° wide, the contact point unknown within them);
     ``seen_radius`` how near a seen obstacle must be to an arc point to leave it
@@ -45,11 +41,6 @@ class BumperLayerParams:
     half_width: float = math.radians(25.0)
     arc_step: float = math.radians(2.5)
     seen_radius: float = 0.10
-
-
-def pressed_sectors(bumpers: BumperStates) -> list[Bumper]:
-    return [b for b, on in ((Bumper.LEFT, bumpers.left), (Bumper.CENTER, bumpers.center),
-                            (Bumper.RIGHT, bumpers.right)) if on]
 
 
 class BumperLayer:
@@ -76,9 +67,9 @@ class BumperLayer:
     def arc(self, pose: tuple[float, float, float], sector: Bumper) -> tuple[np.ndarray, ...]:
         """Map-frame points of the marked arc of ``sector`` at base pose ``pose``."""
         x, y, yaw = pose
-        bearing = yaw + SECTOR_CENTRE[sector] + self._offsets
-        r = self._radii[:, None]
-        return (x + r * np.cos(bearing)).ravel(), (y + r * np.sin(bearing)).ravel()
+        bearing = yaw + BUMPER_BEARING[sector] + self._offsets
+        px, py = bump_point(x, y, bearing, self._radii[:, None])
+        return px.ravel(), py.ravel()
 
     def cells(self, x: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Row, column and on-grid flag of the cells holding points ``(x, y)``."""
@@ -106,7 +97,7 @@ class BumperLayer:
         occupied : callable
             ``occupied(rows, cols) -> bool array``: the scan map's occupied cells.
         """
-        sectors = pressed_sectors(bumpers)
+        sectors = pressed_bumpers(bumpers)
         if not sectors:
             return 0
         ax, ay = (np.concatenate(v) for v in zip(*(self.arc(pose, s) for s in sectors),

@@ -29,37 +29,10 @@ node, resampling copies the pointers.
 
 Outputs: the best particle's map (plus the :mod:`.bumper_layer`) is published every
 ``map_update_interval`` s; :meth:`GMappingMapper.pose` is the best particle's pose
-composed with the odometry since the last processed scan, and
-:meth:`GMappingMapper.map_to_odom` the resulting ``map → odom`` correction. The map
-frame is the odometry frame at the start (the robot's start pose).
+composed with the odometry since the last processed scan. The map frame is the
+odometry frame at the start (the robot's start pose).
 
-Where this differs from OpenSLAM GMapping, and why (measured with
-``benchmarks/slam.py``):
-
-* the kernel search of the scan matcher is precomputed per cell
-  (:mod:`.likelihood_field`): one look-up per endpoint, for all particles at once;
-* beams that end in never-observed cells are left out of the climb, and GMapping's
-  optional odometry gain is on (``linear_odometry_reliability``): with the Kinect's
-  60° view both keep the pose from being pulled onto known walls;
-* the motion model's noise is drawn once per processed scan, for the whole
-  odometry increment since the last one (GMapping draws it at every reading);
-* the Kinect's 640 beams are thinned (every ``match_stride``-th beam is matched;
-  hits and free space keep about one beam per cell) and a cell counts at most one
-  hit and one visit per scan;
-* the heading prior comes from the odometry's own covariance
-  (``nav_msgs/Odometry``'s ``pose.covariance``, which GMapping ignores): the yaw
-  increment's variance ``v`` since the last processed scan, the difference of the
-  two messages' yaw variances, weighs a penalty ``exp(-k Δθ²)``, ``k ∝ 1/v``, on the
-  matched heading's deviation from the odometry's, and caps the motion model's
-  heading noise at ``√v`` (``odometry_yaw_prior``). In corridors, where the two
-  parallel walls hold the heading only loosely in GMapping's flat score, the match
-  otherwise turns the pose that a gyro knows to 0.01° and the map bends: with the
-  ``gazebo`` gyro, the frontier explorer on the corridor worlds of
-  ``benchmarks/slam.py`` went from a median pose error of 0.058 m to 0.021 m (map
-  accuracy 0.990 to 1.000), with ``realistic`` encoder yaw it is about unchanged.
-  Without a covariance (hand-made messages) it falls back to
-  ``angular_odometry_reliability``, as GMapping;
-* bumper presses mark obstacles the scan cannot see (:mod:`.bumper_layer`).
+Where this differs from OpenSLAM GMapping, and why: ``docs/gmapping.md``.
 """
 
 from __future__ import annotations
@@ -71,11 +44,12 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from turtlescout import turtlebot2 as tb
-from turtlescout.msgs import BumperStates, LaserScan, OccupancyGrid, Odometry, Pose
+from turtlescout.geometry import Pose2D, wrap_angle
+from turtlescout.msgs import BumperStates, LaserScan, OccupancyGrid, Odometry
 from turtlescout.robot.mapping import likelihood_field
 from turtlescout.robot.mapping.bumper_layer import BumperLayer, BumperLayerParams
 from turtlescout.robot.mapping.likelihood_field import NearestPointField
-from turtlescout.robot.mapping.motion_model import compose, relative, sample_motion, wrap
+from turtlescout.robot.mapping.motion_model import compose, relative, sample_motion
 from turtlescout.robot.mapping.resampling import (
     effective_sample_size,
     normalized_weights,
@@ -329,9 +303,9 @@ class GMappingMapper:
             self._dirty = False
         return self._grid
 
-    def pose(self) -> Pose:
+    def pose(self) -> Pose2D:
         x, y, yaw = self.pose_tuple()
-        return Pose(x, y, yaw)
+        return Pose2D(x, y, yaw)
 
     # -- more outputs ------------------------------------------------------------------
     def pose_tuple(self) -> tuple[float, float, float]:
@@ -342,15 +316,6 @@ class GMappingMapper:
         inc = relative(self._odom_ref, (o.x, o.y, o.yaw))
         x, y, yaw = compose(self.poses[self.best][None], inc)[0]
         return float(x), float(y), float(yaw)
-
-    def map_to_odom(self) -> Pose:
-        """The ``map → odom`` correction: ``pose ∘ odom⁻¹``."""
-        o = self._odom
-        if o is None:
-            return Pose(0.0, 0.0, 0.0)
-        x, y, yaw = self.pose_tuple()
-        c, s = math.cos(yaw - o.yaw), math.sin(yaw - o.yaw)
-        return Pose(x - c * o.x + s * o.y, y - s * o.x - c * o.y, float(wrap(yaw - o.yaw)))
 
     def trajectory(self, particle: int | None = None) -> np.ndarray:
         """A particle's (default: the best one's) trajectory at its processed scans:
@@ -396,7 +361,7 @@ class GMappingMapper:
         else:
             delta = relative(self._odom_ref, cur)
             var = self._yaw_increment_variance(odom)
-            yaw_prior = None if var is None else wrap(self.poses[:, 2] + delta[2])
+            yaw_prior = None if var is None else wrap_angle(self.poses[:, 2] + delta[2])
             self.poses = sample_motion(self.poses, delta, p.srr, p.srt, p.str, p.stt, self.rng,
                                        math.inf if var is None else math.sqrt(var))
             self._match(beams, yaw_prior, var)

@@ -21,17 +21,12 @@ import math
 
 import numpy as np
 
-
-def wrap(a):
-    """Angles wrapped to ``[-π, π)``."""
-    return (np.asarray(a) + math.pi) % (2.0 * math.pi) - math.pi
+from turtlescout.geometry import Pose2D, wrap_angle
 
 
 def relative(old: tuple[float, float, float], new: tuple[float, float, float]) -> np.ndarray:
     """``old⁻¹ ∘ new``: pose ``new`` expressed in the frame of pose ``old``."""
-    c, s = math.cos(old[2]), math.sin(old[2])
-    dx, dy = new[0] - old[0], new[1] - old[1]
-    return np.array([c * dx + s * dy, -s * dx + c * dy, float(wrap(new[2] - old[2]))])
+    return np.array(Pose2D(*old).relative(Pose2D(*new)).as_tuple())
 
 
 def compose(poses: np.ndarray, delta: np.ndarray) -> np.ndarray:
@@ -41,7 +36,7 @@ def compose(poses: np.ndarray, delta: np.ndarray) -> np.ndarray:
     out = np.empty_like(poses)
     out[:, 0] = poses[:, 0] + c * delta[:, 0] - s * delta[:, 1]
     out[:, 1] = poses[:, 1] + s * delta[:, 0] + c * delta[:, 1]
-    out[:, 2] = wrap(poses[:, 2] + delta[:, 2])
+    out[:, 2] = wrap_angle(poses[:, 2] + delta[:, 2])
     return out
 
 

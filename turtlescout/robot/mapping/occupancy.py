@@ -11,7 +11,8 @@ import math
 import numpy as np
 
 from turtlescout import turtlebot2 as tb
-from turtlescout.msgs import BumperStates, LaserScan, OccupancyGrid, Odometry, Pose
+from turtlescout.geometry import Pose2D, wrap_angle
+from turtlescout.msgs import BumperStates, LaserScan, OccupancyGrid, Odometry
 
 # Like GMapping's hits/visits > 0.25: one hit outweighs about four passes, so grazing
 # beams do not carve holes in walls; one pass already makes a cell known free.
@@ -142,7 +143,7 @@ class OdometryMapper:
         last = self._last
         if last is None or stamp - self._stamp >= self.temporal_update:
             return True
-        turned = abs(math.atan2(math.sin(odom.yaw - last.yaw), math.cos(odom.yaw - last.yaw)))
+        turned = abs(wrap_angle(odom.yaw - last.yaw))
         return (
             math.hypot(odom.x - last.x, odom.y - last.y) >= self.linear_update
             or turned >= self.angular_update
@@ -163,6 +164,6 @@ class OdometryMapper:
             self._grid = self.map.to_message(self._stamp, "odom")
         return self._grid
 
-    def pose(self) -> Pose:
+    def pose(self) -> Pose2D:
         o = self._odom
-        return Pose(0.0, 0.0, 0.0) if o is None else Pose(o.x, o.y, o.yaw)
+        return Pose2D(0.0, 0.0, 0.0) if o is None else Pose2D(o.x, o.y, o.yaw)

@@ -2,41 +2,22 @@
 
 A pose is scored as in GMapping's ``ScanMatcher::score``: every scan endpoint adds
 ``exp(-d² / sigma)``, where ``d`` is its distance to the nearest surface point
-recorded around its cell (:mod:`.likelihood_field`; an endpoint with none adds 0).
-The log-likelihood of a beam is ``-d² / lsigma``, or ``null_likelihood`` when it
-finds no point (``likelihoodAndScore``).
+recorded around its cell (:mod:`.likelihood_field`). The log-likelihood of a beam is
+``-d² / lsigma``, or ``null_likelihood`` when it finds no point.
 
-The search is GMapping's: from the current pose try the six moves (``±lstep`` along
-the map's x and y axes, ``±astep`` in heading), take the best one if it improves the
-score, otherwise halve the steps; stop after ``iterations`` halvings once nothing
-improves. As with GMapping's ``linearOdometryReliability`` and
-``angularOdometryReliability``, a candidate's score can be scaled by
-``exp(-k_lin |Δxy|² - k_ang Δθ²)`` for its distance from the start pose: this stops
-it drifting along a flat wall that constrains nothing in that direction. (With
-GMapping's flat ``sigma`` the score's own curvature is about ``1/sigma`` per m², so
-``k_lin = 20`` weighs the start pose about as much as the scan.) The heading's
-``Δθ`` can instead be measured from a given ``yaw_prior`` per particle: the filter
-passes the heading the odometry predicts, with a ``k_ang`` from the odometry's own
-variance for the increment (:class:`~.gmapping.GMappingParams`).
-
-Unlike GMapping, the climb can ignore the beams that see new territory
-(``skip_unknown``): those whose endpoint lies in a never-observed cell. The map
-cannot explain them, and they would otherwise pull the pose until they land on known
-surfaces (with a 60° scan that turns in 11° steps, a sixth of the beams). The set is
-chosen at the start pose and again at the first halvings of the steps, so that beams
-which a wrong start pose pushed behind a known wall can come back as the pose
-improves. This is for a start pose that the motion model drew, a few mm off: from
-10 cm off it recovers less often than GMapping's plain climb (benchmarks/slam.py),
-and looser choices (also keeping beams with an observed cell 0.1 m short of the
-endpoint, or within 0.1 m of it) recover more but made the contests' pose error
-several times worse.
-
-All particles climb together, each against its own map: every round scores
+The search is GMapping's: try the six moves (``±lstep`` in x and y, ``±astep`` in
+heading), take the best if it improves the score, else halve the steps; stop after
+``iterations`` halvings. A candidate's score can be scaled by
+``exp(-k_lin |Δxy|² - k_ang Δθ²)`` for its distance from the start pose (GMapping's
+odometry reliabilities), with ``Δθ`` measured from a per-particle ``yaw_prior`` if given.
+Unlike GMapping, the climb can ignore beams whose endpoint lies in a never-observed
+cell (``skip_unknown``). All particles climb together: every round scores
 ``particles x 6 x beams`` endpoints in one vectorised look-up.
 
 Units: a perfectly matching beam scores 1, so ``minimumScore`` counts well-matched
 beams of the full scan; the matched beams are a subsample, each standing for
-``weight`` beams.
+``weight`` beams. Design notes and the experiments behind the choices:
+``docs/scan_matching.md``.
 """
 
 from __future__ import annotations

@@ -7,11 +7,8 @@ from collections.abc import Callable
 
 import numpy as np
 
+from turtlescout.geometry import wrap_angle
 from turtlescout.msgs import Twist
-
-
-def wrap(a: float) -> float:
-    return math.atan2(math.sin(a), math.cos(a))
 
 
 def pursue(
@@ -41,7 +38,7 @@ def pursue(
         while k > nearest + 1 and not segment_clear(x, y, path[k, 0], path[k, 1]):
             k -= 1
     target = path[k]
-    alpha = wrap(math.atan2(target[1] - y, target[0] - x) - yaw)
+    alpha = wrap_angle(math.atan2(target[1] - y, target[0] - x) - yaw)
     if abs(alpha) > rotate_above:
         return Twist(0.0, math.copysign(turn_rate, alpha)), nearest
     dist = max(math.hypot(target[0] - x, target[1] - y), 1e-6)

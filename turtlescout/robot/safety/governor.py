@@ -30,6 +30,12 @@ import numpy as np
 
 from turtlescout import turtlebot2 as tb
 from turtlescout.msgs import Observation, OccupancyGrid, Twist
+from turtlescout.robot.body import BUMPER_BEARING, bump_point, pressed_bumpers
+
+# A remembered bump point lies 2 cm beyond the body edge, about where the face that
+# pressed the bumper is (the near check measures from the body edge). The frontier
+# explorer marks its bump walls 1 cm farther out; nothing records why they differ.
+BUMP_RADIUS = tb.BASE_RADIUS + 0.02
 
 
 @dataclass(frozen=True)
@@ -49,74 +55,50 @@ class GovernorConfig:
         return self.near_clearance + self.margin
 
 
-@dataclass(frozen=True)
-class GovernorDecision:
-    command: Twist
-    near: bool
-    reason: str
-
-
 class SpeedGovernor:
     """Clamps commands to the speed rules; see the module docstring."""
 
     def __init__(self, config: GovernorConfig | None = None):
         self.config = config or GovernorConfig()
         self.bumps: list[tuple[float, float]] = []  # map-frame points where a bumper was hit
-        self.last: GovernorDecision | None = None
 
     def filter(self, cmd: Twist, obs: Observation) -> Twist:
-        decision = self.decide(cmd, obs)
-        self.last = decision
-        return decision.command
-
-    def decide(self, cmd: Twist, obs: Observation) -> GovernorDecision:
+        """``cmd`` within the speed rules for ``obs``."""
         cfg = self.config
         self._remember_bumps(obs)
         if obs.time >= cfg.time_limit_s - 1e-9:
-            return GovernorDecision(Twist(0.0, 0.0), False, "time limit")
-        if cfg.hidden_low_walls:  # near everywhere: no need to look
-            near, reason = True, "floor not seen"
-        else:
-            near, reason = self.obstacle_near(obs)
+            return Twist(0.0, 0.0)
+        # strict: near everywhere, no need to look
+        near = cfg.hidden_low_walls or self.obstacle_near(obs)
         limit = cfg.near_speed if near else cfg.max_speed
         linear = min(max(cmd.linear_x, -limit), limit)
-        return GovernorDecision(Twist(linear, cmd.angular_z), near, reason)
+        return Twist(linear, cmd.angular_z)
 
     # -- what counts as near ----------------------------------------------------
-    def obstacle_near(self, obs: Observation) -> tuple[bool, str]:
+    def obstacle_near(self, obs: Observation) -> bool:
+        """Whether the scan, the map around the pose or a bump point is near the body."""
         d = self.config.near_distance
         if obs.scan is not None and scan_clearance(obs.scan) < d:
-            return True, "scan"
-        pose = _pose(obs)
+            return True
+        pose = obs.best_pose()
         if obs.map is not None:
-            if map_clearance(obs.map, *pose[:2], d) < d:
-                return True, "map"
-            if map_clearance(obs.map, *pose[:2], d, OccupancyGrid.UNKNOWN) < d:
-                return True, "unknown"
+            if map_clearance(obs.map, pose.x, pose.y, d) < d:
+                return True
+            if map_clearance(obs.map, pose.x, pose.y, d, OccupancyGrid.UNKNOWN) < d:
+                return True
         if self.bumps:
             pts = np.asarray(self.bumps)
-            if (np.hypot(pts[:, 0] - pose[0], pts[:, 1] - pose[1]) - tb.BASE_RADIUS).min() < d:
-                return True, "bump memory"
-        return False, ""
+            if (np.hypot(pts[:, 0] - pose.x, pts[:, 1] - pose.y) - tb.BASE_RADIUS).min() < d:
+                return True
+        return False
 
     def _remember_bumps(self, obs: Observation) -> None:
-        b = obs.bumpers
-        if not b.any:
+        if not obs.bumpers.any:
             return
-        x, y, yaw = _pose(obs)
-        for pressed, bearing in ((b.left, math.radians(60)), (b.center, 0.0),
-                                 (b.right, math.radians(-60))):
-            if pressed:
-                r = tb.BASE_RADIUS + 0.02
-                a = yaw + bearing
-                self.bumps.append((x + r * math.cos(a), y + r * math.sin(a)))
+        x, y, yaw = obs.best_pose().as_tuple()
+        for bumper in pressed_bumpers(obs.bumpers):
+            self.bumps.append(bump_point(x, y, yaw + BUMPER_BEARING[bumper], BUMP_RADIUS))
         del self.bumps[: max(0, len(self.bumps) - self.config.bump_memory)]
-
-
-def _pose(obs: Observation) -> tuple[float, float, float]:
-    if obs.pose is not None:
-        return obs.pose.x, obs.pose.y, obs.pose.yaw
-    return obs.odom.x, obs.odom.y, obs.odom.yaw
 
 
 NEAR_FIELD_EDGE = 0.6  # m of depth: a NaN run next to a beam this near is too near to see

@@ -38,4 +38,4 @@ def get_family(name: str) -> Family:
         return FAMILIES[name]
     except (KeyError, TypeError):
         known = ", ".join(FAMILIES)
-        raise InputError(f"--family: unknown family {name!r} (known: {known})") from None
+        raise InputError(f"unknown family {name!r} (known: {known})") from None

@@ -39,8 +39,8 @@ from turtlescout.world.families.common import (
     room_walls,
     scatter,
 )
-from turtlescout.world.geometry import min_signed_distance, signed_distance
 from turtlescout.world.model import Obstacle, Pose2D
+from turtlescout.world.shapes import min_signed_distance, signed_distance
 
 HALF = 3.0
 AHEAD = (0.2, 0.45)  # m, robot centre to the target's surface along the heading

@@ -21,8 +21,8 @@ from turtlescout.world.families.common import (
     room_walls,
     scatter,
 )
-from turtlescout.world.geometry import min_signed_distance
 from turtlescout.world.model import Obstacle
+from turtlescout.world.shapes import min_signed_distance
 
 HALF = 3.0  # interior is [-HALF, HALF]^2
 N_STATIC = (6, 14)  # inclusive range of interior obstacles other than bricks

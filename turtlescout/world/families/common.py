@@ -17,8 +17,8 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from turtlescout.turtlebot2 import BASE_RADIUS
-from turtlescout.world.geometry import min_signed_distance
 from turtlescout.world.model import Obstacle, Pose2D
+from turtlescout.world.shapes import min_signed_distance
 
 Bounds = tuple[float, float, float, float]  # (xmin, ymin, xmax, ymax) of a room's interior
 

@@ -1,0 +1,249 @@
+"""Shared test helpers, as fixtures: small hand-built arenas, a frame recorder, an
+explore run and a Foxglove WebSocket client. Tests never import each other's modules."""
+
+import asyncio
+import json
+import os
+import re
+import signal
+import struct
+import subprocess
+import sys
+import threading
+from base64 import b64decode
+from types import SimpleNamespace
+
+import pytest
+import websockets
+
+from turtlescout.world.model import Obstacle
+
+# A suite started in the background by a non-interactive shell inherits SIGINT as
+# ignored, and so would every child process; the Ctrl-C tests need it live. A handler
+# (unlike "ignored") is reset to the default in a child at exec.
+if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
+    signal.signal(signal.SIGINT, signal.default_int_handler)
+
+
+def box(x, y, sx, sy, h=0.6, name=""):
+    """A box obstacle, 0.6 m high (visible) unless ``h`` says otherwise."""
+    return Obstacle("box", x, y, h, size_x=sx, size_y=sy, name=name)
+
+
+def walls(w=6.0, h=6.0):
+    """The four 0.15 m boundary walls of a w-by-h interior centred on the origin."""
+    return (box(0, h / 2 + 0.075, w + 0.3, 0.15), box(0, -h / 2 - 0.075, w + 0.3, 0.15),
+            box(w / 2 + 0.075, 0, 0.15, h + 0.3), box(-w / 2 - 0.075, 0, 0.15, h + 0.3))
+
+
+class Recorder:
+    """A run observer keeping every StepFrame."""
+
+    def __init__(self):
+        self.frames = []
+
+    def on_start(self, config):
+        pass
+
+    def on_step(self, frame):
+        self.frames.append(frame)
+
+    def on_end(self, record):
+        pass
+
+
+def explore(world, seconds):
+    """Play ``world`` with a fresh frontier explorer; the record, the frames and it."""
+    from turtlescout import play
+    from turtlescout.robot.controllers.frontier import Frontier
+
+    controller = Frontier()
+    rec = Recorder()
+    record = play(world, controller, time_limit_s=seconds, observers=[rec]).record
+    return record, rec.frames, controller
+
+
+@pytest.fixture
+def rooms():
+    """``box``, ``walls``, ``Recorder`` and ``explore``: hand-built arenas and runs."""
+    return SimpleNamespace(box=box, walls=walls, Recorder=Recorder, explore=explore)
+
+
+# -- a Foxglove WebSocket client, for the live view and the replay ---------------------------
+
+SUBPROTOCOL = "foxglove.sdk.v1"
+WANTED = ("/map", "/scan", "/tf", "/tf_static")
+# Protobuf field types of fixed size: double, float, fixed64, fixed32, sfixed32, sfixed64.
+FIXED = {1: "d", 2: "f", 6: "Q", 7: "I", 15: "i", 16: "q"}
+
+
+# -- a minimal protobuf reader, driven by the FileDescriptorSet a channel advertises ---------
+
+
+def _varint(buf: bytes, i: int) -> tuple[int, int]:
+    shift = value = 0
+    while True:
+        b = buf[i]
+        i += 1
+        value |= (b & 0x7F) << shift
+        if not b & 0x80:
+            return value, i
+        shift += 7
+
+
+def wire_fields(buf: bytes):
+    """(field number, wire type, raw value) of every field in a protobuf message."""
+    i = 0
+    while i < len(buf):
+        key, i = _varint(buf, i)
+        num, wt = key >> 3, key & 7
+        if wt == 0:
+            v, i = _varint(buf, i)
+        elif wt == 1:
+            v, i = buf[i:i + 8], i + 8
+        elif wt == 2:
+            n, i = _varint(buf, i)
+            v, i = buf[i:i + n], i + n
+        elif wt == 5:
+            v, i = buf[i:i + 4], i + 4
+        else:
+            raise ValueError(f"wire type {wt}")
+        yield num, wt, v
+
+
+class ProtoSchema:
+    """Decodes messages of a ``protobuf`` channel into dicts, by field name."""
+
+    def __init__(self, descriptor_set: bytes):
+        self.messages: dict[str, dict[int, tuple[str, int, str, bool]]] = {}
+        for num, _, file_bytes in wire_fields(descriptor_set):
+            if num != 1:
+                continue
+            f = list(wire_fields(file_bytes))
+            package = next((v.decode() for n, _, v in f if n == 2), "")
+            for n, _, msg in f:
+                if n == 4:
+                    self._add(package, msg)
+
+    def _add(self, scope: str, msg: bytes) -> None:
+        fields = list(wire_fields(msg))
+        name = next(v.decode() for n, _, v in fields if n == 1)
+        full = f"{scope}.{name}" if scope else name
+        table = self.messages[full] = {}
+        for n, _, fd in fields:
+            if n == 2:
+                d = {k: v for k, _, v in wire_fields(fd)}
+                table[d[3]] = (d[1].decode(), d[5], d.get(6, b"").decode().lstrip("."),
+                               d.get(4) == 3)
+            elif n == 3:
+                self._add(full, fd)
+
+    def decode(self, type_name: str, buf: bytes) -> dict:
+        table = self.messages.get(type_name, {})
+        out: dict = {}
+        for num, wt, raw in wire_fields(buf):
+            if num not in table:
+                continue
+            name, ftype, sub, repeated = table[num]
+            if ftype in FIXED and wt == 2:  # packed fixed-size numbers
+                fmt = FIXED[ftype]
+                values = list(struct.unpack(f"<{len(raw) // struct.calcsize(fmt)}{fmt}", raw))
+            else:
+                values = [self._scalar(ftype, sub, raw)]
+            if repeated:
+                out.setdefault(name, []).extend(values)
+            else:
+                out[name] = values[0]
+        return out
+
+    def _scalar(self, ftype: int, sub: str, raw):
+        if ftype in FIXED:
+            return struct.unpack(f"<{FIXED[ftype]}", raw)[0]
+        if ftype == 9:
+            return raw.decode()
+        if ftype == 11:
+            return self.decode(sub, raw)
+        if ftype == 12:
+            return bytes(raw)
+        return raw  # varints: ints, enums, bools
+
+
+# -- a Foxglove WebSocket client -------------------------------------------------------------
+
+
+async def collect(url: str, topics=WANTED, until=None, timeout: float = 60.0) -> dict:
+    """Subscribe to ``topics``; return {topic: [decoded messages]} once ``until`` says so."""
+    got: dict[str, list] = {t: [] for t in topics}
+    async with websockets.connect(url, subprotocols=[SUBPROTOCOL], max_size=None,
+                                  close_timeout=0.5) as ws:
+        assert ws.subprotocol == SUBPROTOCOL
+        subs: dict[int, tuple[str, str, ProtoSchema]] = {}
+
+        async def run():
+            while True:
+                msg = await ws.recv()
+                if isinstance(msg, str):
+                    m = json.loads(msg)
+                    if m["op"] == "advertise":
+                        new = []
+                        for ch in m["channels"]:
+                            if ch["topic"] in topics and ch["encoding"] == "protobuf":
+                                sid = len(subs) + 1
+                                subs[sid] = (ch["topic"], ch["schemaName"],
+                                             ProtoSchema(b64decode(ch["schema"])))
+                                new.append({"id": sid, "channelId": ch["id"]})
+                        if new:
+                            await ws.send(json.dumps({"op": "subscribe", "subscriptions": new}))
+                    continue
+                if msg[0] != 1:  # 1: message data
+                    continue
+                sid, log_time = struct.unpack_from("<IQ", msg, 1)
+                topic, schema_name, schema = subs[sid]
+                decoded = schema.decode(schema_name, msg[13:])
+                decoded["_log_time"] = log_time
+                got[topic].append(decoded)
+                if until(got):
+                    return
+
+        await asyncio.wait_for(run(), timeout)
+    return got
+
+
+def enough(got: dict) -> bool:
+    pairs = {(m.get("parent_frame_id"), m.get("child_frame_id")) for m in got["/tf"]}
+    return (bool(got["/map"]) and bool(got["/scan"]) and bool(got["/tf_static"])
+            and {("map", "odom"), ("odom", "base_footprint")} <= pairs)
+
+
+def start_cli(tmp_path, *args) -> tuple[subprocess.Popen, str]:
+    """Start ``turtlescout`` in a child process; return it and the ws:// URL it announced."""
+    env = dict(os.environ, PYTHONUNBUFFERED="1")
+    proc = subprocess.Popen([sys.executable, "-m", "turtlescout.cli", *args], cwd=tmp_path,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
+    for line in proc.stderr:
+        m = re.search(r"(ws://127\.0\.0\.1:\d+)", line)
+        if m:
+            threading.Thread(target=proc.stderr.read, daemon=True).start()  # keep draining
+            return proc, m.group(1)
+    proc.wait()
+    raise AssertionError(f"no live-view link announced (exit {proc.returncode})")
+
+
+def stop(proc: subprocess.Popen) -> int:
+    if proc.poll() is None:
+        proc.send_signal(signal.SIGINT)
+    try:
+        return proc.wait(timeout=60)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+
+
+
+
+@pytest.fixture
+def foxglove():
+    """A minimal Foxglove WebSocket client: ``collect``, ``enough``, ``ProtoSchema``, and
+    ``start_cli``/``stop`` for a ``turtlescout`` child process serving one."""
+    return SimpleNamespace(SUBPROTOCOL=SUBPROTOCOL, WANTED=WANTED, ProtoSchema=ProtoSchema,
+                           collect=collect, enough=enough, start_cli=start_cli, stop=stop)

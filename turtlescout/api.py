@@ -1,0 +1,193 @@
+"""``turtlescout.play()``: the one entry point. The CLI, ``bench``, the Gymnasium
+environment and the tests are all callers of it (the environment steps the same
+:class:`~turtlescout.contest.runner.Contest`).
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from turtlescout import turtlebot2 as tb
+from turtlescout.contest.observers import RunObserver
+from turtlescout.contest.records import RunConfig, RunRecord, RunStatus
+from turtlescout.contest.referee import RefereeConfig
+from turtlescout.contest.runner import Progress, make_governor, run_contest
+from turtlescout.errors import InputError
+from turtlescout.robot.controllers.base import DEFAULT_CONTROLLER, load_controller
+from turtlescout.robot.mapping.base import DEFAULT_MAPPER, make_mapper
+from turtlescout.world.model import World
+
+__all__ = ["Result", "play", "resolve_world"]
+
+
+@dataclass(frozen=True)
+class Result:
+    """What :func:`play` returns.
+
+    Attributes
+    ----------
+    status : RunStatus
+        ``completed``, ``controller-error``, ``interrupted`` or ``crashed``.
+    metrics : dict
+        What ``metrics.json`` holds: coverage, T90/T95/T99, map accuracy, speed
+        violations, collisions, low-wall bumps, path length, ...
+    out_dir : Path or None
+        The run folder, if ``out`` was given.
+    files : dict of str to Path
+        Every output written, by name: ``metrics``, ``map_pgm``, ``map_yaml``,
+        ``trajectory``, ``report_png``, ``report_html`` (and ``traceback``).
+    error : str or None
+        The controller's (or turtlescout's) error, one line.
+    record : RunRecord
+        Everything recorded, for a caller that wants the trajectory or the final map.
+    """
+
+    status: RunStatus
+    metrics: dict
+    out_dir: Path | None
+    files: dict[str, Path]
+    error: str | None
+    record: RunRecord
+
+    @property
+    def coverage(self) -> float:
+        """The fraction of the explorable area the final map knows."""
+        return self.metrics["coverage"]
+
+
+def play(
+    world: str | os.PathLike[str] | World | int,
+    controller: Any = DEFAULT_CONTROLLER,
+    mapper: Any = DEFAULT_MAPPER,
+    *,
+    seed: int = 0,
+    time_limit_s: float = tb.TIME_LIMIT_S,
+    odometry_noise: str = "gazebo",
+    scan_noise_std: float = 0.0,
+    governor: str = "strict",
+    family: str | None = None,
+    referee: RefereeConfig | None = None,
+    out: str | os.PathLike[str] | None = None,
+    observers: Sequence[RunObserver] = (),
+    progress: Progress | None = None,
+) -> Result:
+    """Play one contest and score it.
+
+    Parameters
+    ----------
+    world : path, World or int
+        A ``turtlescout-world/1`` YAML file, a :class:`~turtlescout.world.World`, or
+        the seed of a generated arena (of ``family``, default ``classic``).
+    controller, mapper : str, class or instance
+        A built-in name (``frontier``, ``team7``, ``wander``; ``gmapping``,
+        ``odometry``), a ``package.module:Class`` string, a class (instantiated
+        here; a mapper class gets ``seed=`` if it takes one) or an instance.
+    seed : int
+        The run seed: odometry and scan noise, the mapper's particles and the
+        controller's random choices all flow from it.
+    time_limit_s : float
+        Contest length in simulated seconds.
+    odometry_noise : str
+        ``gazebo`` (default), ``ideal``, ``kobuki`` or another profile of
+        :mod:`turtlescout.sim.odometry`.
+    scan_noise_std : float
+        Gaussian range noise of the scan, m.
+    governor : str
+        ``strict`` (default), ``scan`` or ``off``: see :mod:`turtlescout.robot.safety`.
+    referee : RefereeConfig, optional
+        Other contest rules (speeds, clearance).
+    out : path, optional
+        Write the run folder here (metrics.json, map, trajectory.csv, report.png,
+        report.html). Without it nothing is written.
+    observers : sequence of RunObserver
+        Watch every step (a live view, an MCAP recorder, a pacer).
+    progress : callable, optional
+        ``progress(sim_time, coverage, realtime_factor)``, once per simulated second.
+
+    Returns
+    -------
+    Result
+        Never raises for a controller fault or Ctrl-C: ``status`` says what happened,
+        and the outputs up to that point are written all the same.
+
+    Raises
+    ------
+    InputError
+        A bad world, controller, mapper or setting, before anything is played.
+    """
+    the_world = resolve_world(world, family)
+    config = RunConfig(
+        world=the_world, controller=controller, mapper=mapper, time_limit_s=time_limit_s,
+        odometry_noise=odometry_noise, seed=seed, scan_noise_std=scan_noise_std,
+        governor=governor, referee=referee,
+    )
+    _check_settings(config)
+    the_controller = load_controller(controller)
+    the_mapper = make_mapper(mapper, seed=seed)
+    watchers = list(observers)
+    replay = None
+    if out is not None:
+        from turtlescout.outputs.replay_data import ReplayRecorder
+
+        replay = ReplayRecorder()  # report.html animates what it captures
+        watchers.insert(0, replay)
+    record = run_contest(config, the_controller, the_mapper, watchers, progress)
+    files: dict[str, Path] = {}
+    out_dir = None if out is None else Path(out)
+    if out_dir is not None:
+        from turtlescout.outputs.run_files import write_outputs
+
+        try:
+            files = write_outputs(record, out_dir, replay.data)
+        except KeyboardInterrupt:  # a second Ctrl-C: finish writing all the same
+            files = write_outputs(record, out_dir, replay.data)
+    return Result(record.status, record.metrics, out_dir, files, record.error, record)
+
+
+def resolve_world(world: str | os.PathLike[str] | World | int, family: str | None = None
+                  ) -> World:
+    """A :class:`World` from a world file, a World or a generated arena's seed."""
+    if isinstance(world, World):
+        if family is not None:
+            raise InputError("family: only for a generated arena (an arena seed)")
+        return world
+    if isinstance(world, int) and not isinstance(world, bool):
+        if world < 0:
+            raise InputError(f"arena seed: must be >= 0, got {world}")
+        from turtlescout.world.families import DEFAULT_FAMILY
+        from turtlescout.world.generator import generate_arena
+
+        return generate_arena(world, family or DEFAULT_FAMILY)
+    if isinstance(world, str | os.PathLike):
+        if family is not None:
+            raise InputError(f"{os.fspath(world)}: family is only for a generated arena")
+        if Path(world).suffix == ".world":
+            raise InputError(f"{os.fspath(world)}: Gazebo .world files are not supported yet; "
+                             "transcribe it into a turtlescout-world/1 YAML file")
+        from turtlescout.world.files import load_world
+
+        return load_world(world)
+    raise InputError(f"world: expected a file path, a World or an arena seed, "
+                     f"got {type(world).__name__}")
+
+
+def _check_settings(config: RunConfig) -> None:
+    """Fail on a bad setting before any work."""
+    import math
+
+    from turtlescout.sim.odometry import noise_profile
+
+    make_governor(config)
+    noise_profile(config.odometry_noise)
+    for name in ("time_limit_s", "scan_noise_std"):
+        value = getattr(config, name)
+        if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(
+                value) or value < 0 or (name == "time_limit_s" and value == 0):
+            raise InputError(f"{name}: must be a finite number "
+                             f"{'> 0' if name == 'time_limit_s' else '>= 0'}, got {value!r}")
+    if isinstance(config.seed, bool) or not isinstance(config.seed, int) or config.seed < 0:
+        raise InputError(f"seed: must be an integer >= 0, got {config.seed!r}")
