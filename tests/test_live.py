@@ -13,6 +13,7 @@ from turtlescout import play
 from turtlescout.cli import main
 from turtlescout.outputs import live as live_mod
 from turtlescout.outputs.live import LiveObserver, Pacer, parse_speed
+from turtlescout.world.model import Pose2D, World
 
 
 def test_live_view_streams_map_scan_and_transforms(tmp_path, foxglove):
@@ -150,3 +151,33 @@ def test_port_in_use_exits_2_with_one_line(tmp_path, capsys):
                      "--out", str(tmp_path / "r"), "--quiet"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and f"--live: cannot serve on 127.0.0.1:{port}" in err[0], err
+
+
+def test_live_bumps_are_the_referees_contact_episodes(foxglove, rooms):
+    import foxglove as fg
+    from foxglove.messages import SceneUpdate
+
+    from turtlescout.msgs import Twist
+    from turtlescout.outputs.live import FoxglovePublisher
+
+    class Rammer:
+        """Into the wall ahead, back off, and again; a low brick on the way."""
+
+        def reset(self, info):
+            pass
+
+        def step(self, obs):
+            return Twist(0.25 if obs.time % 10.0 < 4.0 else -0.25, 0.0)
+
+    brick = rooms.box(0.9, 0.0, 0.1, 1.0, h=0.1, name="brick")  # ahead; a wall behind
+    world = World((*rooms.walls(2.0, 3.0), brick), Pose2D(0.0, 0.0, 0.0), name="ram")
+    publisher = FoxglovePublisher(fg.Context())
+    result = play(world, Rammer(), "odometry", governor="off", time_limit_s=30.0,
+                  observers=[publisher])
+    data, _ = publisher.latched["/bumps"]
+    update = foxglove.ProtoSchema(SceneUpdate.get_schema().data).decode(
+        "foxglove.SceneUpdate", data)
+    (entity,) = update["entities"]
+    bumps = result.metrics["bumps"]
+    assert len(bumps) >= 3 and {b["visible"] for b in bumps} == {True, False}
+    assert len(entity["spheres"]) == len(bumps)

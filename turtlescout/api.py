@@ -21,7 +21,7 @@ from turtlescout.robot.controllers.base import DEFAULT_CONTROLLER, load_controll
 from turtlescout.robot.mapping.base import DEFAULT_MAPPER, make_mapper
 from turtlescout.world.model import World
 
-__all__ = ["Result", "play", "resolve_world"]
+__all__ = ["Result", "check_settings", "play", "resolve_world"]
 
 
 @dataclass(frozen=True)
@@ -92,7 +92,7 @@ def play(
     time_limit_s : float
         Contest length in simulated seconds.
     odometry_noise : str
-        ``gazebo`` (default), ``ideal``, ``kobuki`` or another profile of
+        ``gazebo`` (default), ``none``, ``realistic`` or ``high``: see
         :mod:`turtlescout.sim.odometry`.
     scan_noise_std : float
         Gaussian range noise of the scan, m.
@@ -125,7 +125,7 @@ def play(
         odometry_noise=odometry_noise, seed=seed, scan_noise_std=scan_noise_std,
         governor=governor, referee=referee,
     )
-    _check_settings(config)
+    check_settings(config)
     the_controller = load_controller(controller)
     the_mapper = make_mapper(mapper, seed=seed)
     watchers = list(observers)
@@ -175,8 +175,8 @@ def resolve_world(world: str | os.PathLike[str] | World | int, family: str | Non
                      f"got {type(world).__name__}")
 
 
-def _check_settings(config: RunConfig) -> None:
-    """Fail on a bad setting before any work."""
+def check_settings(config: RunConfig) -> None:
+    """Raise :class:`InputError` for a bad setting of ``config`` (before any work)."""
     import math
 
     from turtlescout.sim.odometry import noise_profile

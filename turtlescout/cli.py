@@ -12,6 +12,7 @@ from turtlescout.errors import InputError
 
 
 def build_parser() -> argparse.ArgumentParser:
+    """The ``turtlescout`` argument parser, every subcommand of ``COMMANDS`` registered."""
     parser = argparse.ArgumentParser(
         prog="turtlescout", description="A TurtleBot 2 exploration contest in a box."
     )
@@ -22,6 +23,11 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
+    """Run the command line ``argv`` (default ``sys.argv[1:]``); return the exit code.
+
+    A bad input (:class:`~turtlescout.errors.InputError`) prints a one-line error and
+    returns 2; Ctrl-C returns 130.
+    """
     args = build_parser().parse_args(argv)
     try:
         return args.func(args)

@@ -55,6 +55,8 @@ class Bumper(IntEnum):
 
 
 class BumperState(IntEnum):
+    """Bumper states, as in ``kobuki_msgs/BumperEvent``."""
+
     RELEASED = 0
     PRESSED = 1
 

@@ -56,14 +56,14 @@ def connect(scheduler: Any):
         from distributed import Client
     except ImportError:
         raise InputError(
-            "--scheduler: needs Dask; install it with pip install 'turtlescout[cluster]'"
+            "needs Dask; install it with pip install 'turtlescout[cluster]'"
         ) from None
     if isinstance(scheduler, Client):
         return scheduler, False
     try:
         return Client(scheduler, timeout="10s"), True
     except (OSError, TimeoutError, ValueError) as exc:
-        raise InputError(f"--scheduler: cannot connect to {scheduler}: {exc}") from None
+        raise InputError(f"cannot connect to {scheduler}: {exc}") from None
 
 
 def run_dask(

@@ -17,6 +17,7 @@ from typing import Any
 
 import numpy as np
 
+from turtlescout import turtlebot2 as tb
 from turtlescout.contest.records import RunStatus
 from turtlescout.errors import InputError
 from turtlescout.robot.mapping.base import DEFAULT_MAPPER
@@ -74,7 +75,7 @@ class Job:
     mapper: str = DEFAULT_MAPPER
     odometry_noise: str = "gazebo"
     seed: int = 0
-    time_limit_s: float = 900.0
+    time_limit_s: float = tb.TIME_LIMIT_S
 
     @property
     def key(self) -> str:
@@ -130,11 +131,11 @@ def world_file_arenas(paths: list[str]) -> list[Arena]:
         if path.is_dir():
             files = sorted(p for p in path.iterdir() if p.suffix in WORLD_SUFFIXES)
             if not files:
-                raise InputError(f"--worlds: {given}: no world files (*.yaml) in the folder")
+                raise InputError(f"{given}: no world files (*.yaml) in the folder")
         elif path.exists():
             files = [path]
         else:
-            raise InputError(f"--worlds: {given}: no such file or folder")
+            raise InputError(f"{given}: no such file or folder")
         for file in files:
             load_world(file)
             text = file.read_text(encoding="utf-8")

@@ -8,6 +8,7 @@ from turtlescout.commands.common import for_flag, non_negative_int
 
 
 def register(sub) -> None:
+    """Add ``arena generate`` and ``arena show`` to the subcommand parsers ``sub``."""
     from turtlescout.world.families import DEFAULT_FAMILY, FAMILIES
 
     arena = sub.add_parser("arena", help="generate or draw arenas")
@@ -25,6 +26,7 @@ def register(sub) -> None:
 
 
 def cmd_arena_generate(args) -> int:
+    """Write the arena of ``--seed`` and ``--family`` to ``--out``, print a summary; exit 0."""
     from turtlescout.world.files import save_world
     from turtlescout.world.generator import generate_arena
 
@@ -38,6 +40,7 @@ def cmd_arena_generate(args) -> int:
 
 
 def cmd_arena_show(args) -> int:
+    """Draw the world file ``args.file`` to the PNG ``--out``; exit code 0."""
     from turtlescout.outputs.figures import save_arena_png
     from turtlescout.world.files import load_world
 

@@ -27,6 +27,7 @@ MIN_DEFAULT_TIMEOUT_S = 60.0
 
 
 def register(sub) -> None:
+    """Add ``bench`` to the subcommand parsers ``sub``."""
     from turtlescout.robot.controllers.base import DEFAULT_CONTROLLER
 
     bench = sub.add_parser(
@@ -72,6 +73,12 @@ def register(sub) -> None:
 
 
 def cmd_bench(args) -> int:
+    """Run or resume the sweep of the flags in ``--out``; with ``--report``, only summarise.
+
+    Returns 0 once the sweep is finished, 130 or 143 when SIGINT or SIGTERM stopped it
+    (the recorded jobs stay for the next run); bad flags raise
+    :class:`~turtlescout.errors.InputError`.
+    """
     if args.report is not None:
         return _report(args.report)
     if args.out is None:
@@ -112,7 +119,8 @@ def _jobs(args):
         seeds = parse_seed_range(args.arena_seeds, "--arena-seeds")
         arenas += [generated_arena(s, family) for family in families for s in seeds]
     if args.worlds:
-        arenas += world_file_arenas(args.worlds)
+        with for_flag("--worlds"):
+            arenas += world_file_arenas(args.worlds)
     controllers = parse_names(args.controllers, "--controllers")
     with for_flag("--controllers"):  # fail fast, before any work, on a bad name
         for spec in controllers:
@@ -138,7 +146,8 @@ def _sweep(args, jobs, timeout: float | None) -> int:
     if args.scheduler:
         from turtlescout.bench.dask_backend import connect
 
-        client, owned = connect(args.scheduler)
+        with for_flag("--scheduler"):
+            client, owned = connect(args.scheduler)
     try:
         todo = len(pending_jobs(jobs, args.out, args.retry_failed))
         where = (f"the Dask cluster at {args.scheduler}" if client is not None

@@ -14,6 +14,7 @@ EXIT_INTERRUPTED = 130
 
 
 def non_negative_int(text: str) -> int:
+    """``argparse`` type: an integer >= 0."""
     value = int(text)
     if value < 0:
         raise argparse.ArgumentTypeError("must be >= 0")
@@ -21,6 +22,7 @@ def non_negative_int(text: str) -> int:
 
 
 def positive_float(text: str) -> float:
+    """``argparse`` type: a finite number > 0."""
     value = float(text)
     if not math.isfinite(value) or value <= 0:
         raise argparse.ArgumentTypeError("must be a positive number")
@@ -28,6 +30,7 @@ def positive_float(text: str) -> float:
 
 
 def positive_int(text: str) -> int:
+    """``argparse`` type: an integer >= 1."""
     value = int(text)
     if value < 1:
         raise argparse.ArgumentTypeError("must be >= 1")
@@ -35,6 +38,7 @@ def positive_int(text: str) -> int:
 
 
 def non_negative_float(text: str) -> float:
+    """``argparse`` type: a number >= 0 (``inf`` included, NaN not)."""
     value = float(text)
     if not value >= 0:
         raise argparse.ArgumentTypeError("must be a number >= 0")

@@ -9,6 +9,7 @@ from turtlescout.commands.run import add_live_arguments
 
 
 def register(sub) -> None:
+    """Add ``replay`` to the subcommand parsers ``sub``."""
     replay = sub.add_parser("replay", help="summarise a recording, or serve it to Foxglove")
     replay.add_argument("source", type=Path, metavar="FILE.mcap|RUN_DIR",
                         help="an MCAP recording, or a run folder holding one")
@@ -20,6 +21,11 @@ def register(sub) -> None:
 
 
 def cmd_replay(args) -> int:
+    """Summarise a recording (topics, schemas, message counts); exit code 0.
+
+    The recording is ``args.source``, or the newest ``.mcap`` in that folder. With
+    ``--live`` it is served to Foxglove instead of listed, at ``--speed`` (default 1).
+    """
     from turtlescout.outputs.live import parse_speed
     from turtlescout.outputs.mcap_record import (
         find_recording,

@@ -21,6 +21,7 @@ from turtlescout.errors import InputError
 
 
 def register(sub) -> None:
+    """Add ``run`` to the subcommand parsers ``sub``."""
     from turtlescout.contest.runner import GOVERNOR_MODES
     from turtlescout.robot.controllers.base import DEFAULT_CONTROLLER
     from turtlescout.robot.mapping.base import DEFAULT_MAPPER
@@ -112,6 +113,12 @@ def _run_world(args):
 
 
 def cmd_run(args) -> int:
+    """Play one contest from the flags, write its run folder and print a summary.
+
+    Returns 0, 2 when the controller failed (traceback in the run folder), 130 when
+    interrupted, 1 when the run crashed; bad flags raise
+    :class:`~turtlescout.errors.InputError`.
+    """
     from turtlescout.api import play
     from turtlescout.robot.controllers.base import load_controller
     from turtlescout.robot.mapping.base import make_mapper

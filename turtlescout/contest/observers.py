@@ -30,6 +30,12 @@ class StepFrame:
 
 
 class RunObserver(Protocol):
+    """What an observer implements, called in this order by the runner.
+
+    ``on_start`` gets the run's config, ``on_step`` every control step's
+    :class:`StepFrame`, ``on_end`` the final record (also of an interrupted run).
+    """
+
     def on_start(self, config: RunConfig) -> None: ...
 
     def on_step(self, frame: StepFrame) -> None: ...

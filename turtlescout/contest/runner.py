@@ -245,6 +245,11 @@ def _none_if_nan(v):
 
 
 def compute_metrics(rec: RunRecord) -> dict:
+    """The ``metrics.json`` values of a finished run.
+
+    Its settings and status, coverage and T90/T95/T99 (s), map accuracy, pose errors (m),
+    the referee's path, speed-violation and collision figures, and the bumps.
+    """
     cfg = rec.config
     scorer = rec.scorer
     cov_t, cov = rec.coverage_t, rec.coverage

@@ -15,7 +15,7 @@ import numpy as np
 from gymnasium import spaces
 
 from turtlescout import turtlebot2 as tb
-from turtlescout.api import _check_settings, resolve_world
+from turtlescout.api import check_settings, resolve_world
 from turtlescout.contest.records import RunConfig, RunStatus
 from turtlescout.contest.runner import CONTROL_PERIOD_S, Contest
 from turtlescout.contest.scoring import OCCUPIED_MIN
@@ -156,7 +156,7 @@ class ExploreEnv(gymnasium.Env):
         self._config = RunConfig(world=self.world, controller=AGENT, mapper=mapper,
                                  time_limit_s=time_limit_s, odometry_noise=odometry_noise,
                                  governor=governor)
-        _check_settings(self._config)
+        check_settings(self._config)
         if not (isinstance(mapper, str) and mapper in MAPPERS):
             make_mapper(mapper)  # fail now on an unknown mapper or a bad class
         if time_limit_s < CONTROL_PERIOD_S:
@@ -210,7 +210,7 @@ class ExploreEnv(gymnasium.Env):
         config = RunConfig(world=cfg.world, controller=AGENT, mapper=cfg.mapper,
                            time_limit_s=cfg.time_limit_s, odometry_noise=cfg.odometry_noise,
                            seed=run_seed, governor=cfg.governor)
-        _check_settings(config)
+        check_settings(config)
         self._contest = contest = Contest(config, None, make_mapper(cfg.mapper, seed=run_seed))
         self._renderer = None
         contest.start()

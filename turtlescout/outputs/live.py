@@ -112,20 +112,24 @@ def ns(t: float) -> int:
 
 
 def stamp(t: float) -> Timestamp:
+    """Simulated seconds as a Foxglove :class:`Timestamp` (seconds and nanoseconds)."""
     n = ns(t)
     return Timestamp(n // 1_000_000_000, n % 1_000_000_000)
 
 
 def quat(yaw: float) -> Quaternion:
+    """The quaternion of a rotation by ``yaw`` (rad) about z."""
     return Quaternion(x=0.0, y=0.0, z=math.sin(yaw / 2), w=math.cos(yaw / 2))
 
 
 def pose3(x: float, y: float, yaw: float = 0.0, z: float = 0.0) -> Pose:
+    """A Foxglove pose at ``(x, y, z)`` (m) with heading ``yaw`` (rad)."""
     return Pose(position=Vector3(x=x, y=y, z=z), orientation=quat(yaw))
 
 
 def transform(t: float, parent: str, child: str, x: float, y: float, yaw: float,
               z: float = 0.0) -> FrameTransform:
+    """Frame ``child`` at ``(x, y, z)`` (m) and ``yaw`` (rad) in ``parent``, at ``t`` (s)."""
     return FrameTransform(timestamp=stamp(t), parent_frame_id=parent, child_frame_id=child,
                           translation=Vector3(x=x, y=y, z=z), rotation=quat(yaw))
 
@@ -387,6 +391,7 @@ def announce_link(server: WebSocketServer, host: str) -> str:
 
 
 def stderr_line(line: str) -> None:
+    """Print ``line`` to stderr and flush (the default announcement of the live view)."""
     print(line, file=sys.stderr, flush=True)
 
 

@@ -102,6 +102,8 @@ class McapRecorder:
 
 @dataclass
 class TopicInfo:
+    """One topic of a recording: schema name ("" if none), message encoding, message count."""
+
     topic: str
     schema: str
     encoding: str
@@ -188,6 +190,11 @@ def recording_channels(path: Path) -> dict[int, tuple]:
 
 
 def read_recording_info(path: Path) -> RecordingInfo:
+    """Read a whole recording for its topics, message counts and log-time span.
+
+    A file cut short is read up to the cut and has ``complete=False``; one that cannot be
+    read raises :class:`~turtlescout.errors.InputError`.
+    """
     info = RecordingInfo(Path(path))
     try:
         for schema, channel, message in iter_recording(path, info):

@@ -183,7 +183,7 @@ class ReplayRecorder:
         self.map_period_s0 = map_period_s
         self._reset()
 
-    def _reset(self, time_limit_s: float = 900.0) -> None:
+    def _reset(self, time_limit_s: float = tb.TIME_LIMIT_S) -> None:
         self.data = ReplayData()
         self.map_period_s = self.map_period_s0
         self._time_limit = max(time_limit_s, 1.0)

@@ -41,6 +41,11 @@ def draw_map_in_world(ax, grid: OccupancyGrid, start_x: float, start_y: float, s
 
 
 def save_report(rec: RunRecord, path: Path) -> None:
+    """Draw a run's report to the PNG ``path``; ``rec.metrics`` must already be computed.
+
+    Three panels: the arena with the paths and bumps, the final map placed in the world
+    by the start pose, and the coverage curve with T90/T95/T99 and a metrics summary.
+    """
     world = rec.config.world
     m = rec.metrics
     fig = Figure(figsize=(14, 5.8), dpi=100)

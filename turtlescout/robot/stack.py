@@ -23,6 +23,8 @@ class ControllerError(Exception):
 
 @dataclass
 class StepResult:
+    """One :meth:`RobotStack.step`: the governed command and the observation it answers."""
+
     command: Twist  # what goes to the base, after the governor
     observation: Observation
 

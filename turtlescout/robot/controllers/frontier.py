@@ -111,6 +111,8 @@ class FrontierParams:
 
 
 class State(enum.Enum):
+    """States of :class:`Frontier` (see the module docstring); the value is the default status."""
+
     BLIND_BACKOFF = "backoff: blind start"
     SCOUT = "scouting: first look around"
     PLAN = "plan"
@@ -123,6 +125,12 @@ class State(enum.Enum):
 
 @dataclass
 class Blacklisted:
+    """A goal given up (no progress, or a look revealing too little) at map-frame ``(x, y)`` (m).
+
+    Viewpoints within ``blacklist_radius`` of it are skipped until the count of known
+    cells within 1 m differs from ``known`` by ``blacklist_change_cells``.
+    """
+
     x: float
     y: float
     known: int  # known cells within 1 m when blacklisted

@@ -25,6 +25,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from turtlescout import turtlebot2 as tb
 from turtlescout.geometry import wrap_angle
 from turtlescout.msgs import LaserScan, Observation, Twist
 from turtlescout.robot.controllers.base import ControllerInfo
@@ -90,6 +91,8 @@ class Team7Params:
 
 
 class State(enum.Enum):
+    """States of :class:`Team7` (see the module docstring); the value is the default status."""
+
     FORWARD = "forward"
     IDENTIFY = "identify directions"
     ROTATE = "rotate to direction"
@@ -215,7 +218,7 @@ class Team7:
 
     def __init__(self, params: Team7Params | None = None):
         self.params = params or Team7Params()
-        self.reset(ControllerInfo(seed=0, time_limit_s=900.0))
+        self.reset(ControllerInfo(seed=0, time_limit_s=tb.TIME_LIMIT_S))
 
     def reset(self, info: ControllerInfo) -> None:
         p = self.params

@@ -12,6 +12,8 @@ from turtlescout.robot.controllers.base import ControllerInfo
 
 
 class State(enum.Enum):
+    """States of :class:`Wander`; the value is the status a run reports."""
+
     FORWARD = "forward"
     TURN = "turn"
     ESCAPE = "escape"

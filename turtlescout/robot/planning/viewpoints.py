@@ -31,6 +31,8 @@ from turtlescout.robot.planning.travel_time import TravelTimes
 
 @dataclass(frozen=True)
 class ViewpointParams:
+    """Tunables of viewpoint selection (units in the field comments; rates in rad/s)."""
+
     lattice: int = 4  # candidate spacing, cells
     max_candidates: int = 250  # the lattice is coarsened beyond this
     # Views are taken this far from unknown cells (the costmap lets the robot pass
@@ -48,6 +50,12 @@ class ViewpointParams:
 
 @dataclass(frozen=True)
 class Viewpoint:
+    """A place to look from, as :func:`rank_viewpoints` ranks it.
+
+    Map-frame position (m) and costmap window cell, the map-frame heading to face (rad)
+    or a spin, expected gain (m²), travel time (s) and utility (m²).
+    """
+
     x: float
     y: float
     cell: tuple[int, int]  # costmap window cell

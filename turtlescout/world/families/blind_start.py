@@ -53,6 +53,10 @@ N_BRICKS = (0, 1)
 
 
 def draw(rng: np.random.Generator) -> Draft | None:
+    """A 6 x 6 m room and a start facing a target 0.2-0.45 m ahead.
+
+    None if the obstacles do not fit or no sampled start meets the rules.
+    """
     interior = centred(HALF, HALF)
     walls = room_walls(HALF, HALF)
     target_kind = pick(rng, TALL_KINDS, 1)[0]

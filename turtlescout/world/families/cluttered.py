@@ -52,6 +52,7 @@ BISECTIONS = 24
 
 
 def draw(rng: np.random.Generator) -> Draft | None:
+    """Obstacles placed one beside another at 0.55-0.7 m gaps; None if one finds no place."""
     n = count(rng, COUNT)
     side = PITCH * math.sqrt(n) + rng.uniform(*SIDE_EXTRA)
     half = even_mm(rng, side, side) / 2

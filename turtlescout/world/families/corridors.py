@@ -37,6 +37,7 @@ PROBE_INSET = 0.3  # m, probe points from a lane's closed end
 
 
 def draw(rng: np.random.Generator) -> Draft | None:
+    """A serpentine or comb, turned or mirrored at random, with probes along every lane."""
     serpentine = bool(rng.random() < 0.5)
     n = count(rng, LANES)
     t = even_mm(rng, *PARTITION)

@@ -48,6 +48,7 @@ CLOSER = "brick-gap"
 
 
 def draw(rng: np.random.Generator) -> Draft | None:
+    """The gap closer and its ends, then the rest clear of it; None if something does not fit."""
     interior = centred(HALF, HALF)
     group = _gap_closer(rng, interior)
     if group is None:

@@ -37,6 +37,10 @@ TABLE = {**KINDS, "wall": BoxKind((0.5, 1.2), 0.16, TALL),
 
 
 def draw(rng: np.random.Generator) -> Draft | None:
+    """A 3.5-5 x 3.5-4 m room, or the 4.88 x 3.66 m practice world, with its obstacles.
+
+    None if the obstacles do not fit.
+    """
     if rng.random() < PRACTICE_SHARE:
         width, depth = PRACTICE
     else:

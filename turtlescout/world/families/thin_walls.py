@@ -41,6 +41,7 @@ TABLE = {**KINDS, "partition": BoxKind((1.0, 2.5), THIN, TALL)}
 
 
 def draw(rng: np.random.Generator) -> Draft | None:
+    """Thin walls, attached partitions, free partitions and obstacles; None if one does not fit."""
     half_x, half_y = mm(rng.uniform(*HALF)), mm(rng.uniform(*HALF))
     interior = centred(half_x, half_y)
     walls = room_walls(half_x, half_y, _thickness(rng))
