@@ -122,7 +122,8 @@ def test_a_failing_controller_is_a_status_with_every_output(tmp_path):
 
 
 @pytest.mark.parametrize(("kwargs", "message"), [
-    ({"world": "arena.world"}, "arena.world: Gazebo .world files are not supported yet"),
+    ({"world": "arena.world"}, "arena.world: file not found"),
+    ({"world": 0, "start": Pose2D(0, 0)}, "model_path, start: only for a Gazebo world file"),
     ({"world": "missing.yaml"}, "missing.yaml: file not found"),
     ({"world": 1.5}, "world: expected a file path, a World or an arena seed, got float"),
     ({"world": -1}, "arena seed: must be >= 0"),

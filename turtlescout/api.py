@@ -19,7 +19,7 @@ from turtlescout.contest.runner import Progress, make_governor, run_contest
 from turtlescout.errors import InputError
 from turtlescout.robot.controllers.base import DEFAULT_CONTROLLER, load_controller
 from turtlescout.robot.mapping.base import DEFAULT_MAPPER, make_mapper
-from turtlescout.world.model import World
+from turtlescout.world.model import Pose2D, World
 
 __all__ = ["Result", "check_settings", "play", "resolve_world"]
 
@@ -70,6 +70,8 @@ def play(
     scan_noise_std: float = 0.0,
     governor: str = "strict",
     family: str | None = None,
+    model_path: Sequence[str | os.PathLike[str]] = (),
+    start: Pose2D | None = None,
     referee: RefereeConfig | None = None,
     out: str | os.PathLike[str] | None = None,
     observers: Sequence[RunObserver] = (),
@@ -80,8 +82,10 @@ def play(
     Parameters
     ----------
     world : path, World or int
-        A ``turtlescout-world/1`` YAML file, a :class:`~turtlescout.world.World`, or
-        the seed of a generated arena (of ``family``, default ``classic``).
+        A ``turtlescout-world/1`` YAML file, a Gazebo ``.world`` file (its saved
+        robot's pose is the start; ``model_path`` resolves its includes, ``start``
+        overrides the pose), a :class:`~turtlescout.world.World`, or the seed of a
+        generated arena (of ``family``, default ``classic``).
     controller, mapper : str, class or instance
         A built-in name (``frontier``, ``team7``, ``wander``; ``gmapping``,
         ``odometry``), a ``package.module:Class`` string, a class (instantiated
@@ -119,7 +123,7 @@ def play(
     InputError
         A bad world, controller, mapper or setting, before anything is played.
     """
-    the_world = resolve_world(world, family)
+    the_world = resolve_world(world, family, model_path, start)
     config = RunConfig(
         world=the_world, controller=controller, mapper=mapper, time_limit_s=time_limit_s,
         odometry_noise=odometry_noise, seed=seed, scan_noise_std=scan_noise_std,
@@ -148,9 +152,13 @@ def play(
     return Result(record.status, record.metrics, out_dir, files, record.error, record)
 
 
-def resolve_world(world: str | os.PathLike[str] | World | int, family: str | None = None
-                  ) -> World:
-    """A :class:`World` from a world file, a World or a generated arena's seed."""
+def resolve_world(world: str | os.PathLike[str] | World | int, family: str | None = None,
+                  model_path: Sequence[str | os.PathLike[str]] = (),
+                  start: Pose2D | None = None) -> World:
+    """A :class:`World` from a world file (YAML or Gazebo), a World or a generated
+    arena's seed. ``model_path`` and ``start`` are for a Gazebo world only."""
+    if (model_path or start is not None) and not isinstance(world, str | os.PathLike):
+        raise InputError("model_path, start: only for a Gazebo world file")
     if isinstance(world, World):
         if family is not None:
             raise InputError("family: only for a generated arena (an arena seed)")
@@ -165,12 +173,9 @@ def resolve_world(world: str | os.PathLike[str] | World | int, family: str | Non
     if isinstance(world, str | os.PathLike):
         if family is not None:
             raise InputError(f"{os.fspath(world)}: family is only for a generated arena")
-        if Path(world).suffix == ".world":
-            raise InputError(f"{os.fspath(world)}: Gazebo .world files are not supported yet; "
-                             "transcribe it into a turtlescout-world/1 YAML file")
         from turtlescout.world.files import load_world
 
-        return load_world(world)
+        return load_world(world, model_path, start)
     raise InputError(f"world: expected a file path, a World or an arena seed, "
                      f"got {type(world).__name__}")
 

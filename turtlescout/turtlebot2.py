@@ -14,6 +14,7 @@ WHEEL_RADIUS = 0.035  # m
 WHEEL_SEPARATION = 0.230  # m
 WHEEL_TORQUE_LIMIT = 0.3  # N m
 CMD_TIMEOUT_S = 0.6  # Kobuki stops the wheels when no command arrives for this long
+ROBOT_HEIGHT = 0.42  # m, top of the Kinect mount: anything higher passes over the robot
 
 # Depth scan (depthimage_to_laserscan on the Kinect)
 SCAN_BEAMS = 640

@@ -23,7 +23,7 @@ from turtlescout.errors import InputError
 from turtlescout.robot.mapping.base import DEFAULT_MAPPER
 from turtlescout.world.families import DEFAULT_FAMILY
 
-WORLD_SUFFIXES = (".yaml", ".yml")
+WORLD_SUFFIXES = (".yaml", ".yml", ".world", ".sdf")
 
 
 @dataclass(frozen=True)
@@ -113,17 +113,22 @@ def generated_arena(seed: int, family: str = DEFAULT_FAMILY) -> Arena:
                  seed=seed, family=family)
 
 
-def world_file_arenas(paths: list[str]) -> list[Arena]:
-    """Arenas from world files and folders of them (``*.yaml``, ``*.yml``, sorted).
+def world_file_arenas(paths: list[str], model_path: list[Path] | None = None) -> list[Arena]:
+    """Arenas from world files and folders of them (``*.yaml``, ``*.yml`` and Gazebo
+    ``*.world``, ``*.sdf``, sorted).
 
-    Every file is loaded once here so that a bad one fails before any work.
+    Every file is loaded once here so that a bad one fails before any work. A Gazebo
+    world travels to the workers as the equivalent ``turtlescout-world/1`` YAML (its
+    includes resolved through ``model_path`` here); its key hashes the ``.world`` file.
 
     Raises
     ------
     InputError
         A missing path, an empty folder or an invalid world file.
     """
-    from turtlescout.world.files import load_world
+    import yaml
+
+    from turtlescout.world.files import load_world, world_to_dict
 
     arenas = []
     for given in paths:
@@ -131,15 +136,18 @@ def world_file_arenas(paths: list[str]) -> list[Arena]:
         if path.is_dir():
             files = sorted(p for p in path.iterdir() if p.suffix in WORLD_SUFFIXES)
             if not files:
-                raise InputError(f"{given}: no world files (*.yaml) in the folder")
+                raise InputError(f"{given}: no world files (*.yaml, *.world) in the folder")
         elif path.exists():
             files = [path]
         else:
             raise InputError(f"{given}: no such file or folder")
         for file in files:
-            load_world(file)
+            gazebo = file.suffix in (".world", ".sdf")
+            world = load_world(file, model_path or []) if gazebo else load_world(file)
             text = file.read_text(encoding="utf-8")
             digest = hashlib.sha1(text.encode()).hexdigest()[:12]
+            if gazebo:
+                text = yaml.safe_dump(world_to_dict(world), sort_keys=False)
             arenas.append(Arena(label=str(file), key=f"world={file.name}@{digest}",
                                 world_text=text))
     return arenas

@@ -14,6 +14,7 @@ from turtlescout import turtlebot2 as tb
 from turtlescout.commands.common import (
     EXIT_INTERRUPTED,
     for_flag,
+    model_path,
     non_negative_float,
     positive_float,
     positive_int,
@@ -42,7 +43,9 @@ def register(sub) -> None:
                        help="comma-separated arena families of the generated arenas, each "
                             f"crossed with --arena-seeds (default {DEFAULT_FAMILY})")
     bench.add_argument("--worlds", nargs="+", metavar="DIR_OR_FILE",
-                       help="world files, or folders of them (*.yaml)")
+                       help="world files, or folders of them (*.yaml, Gazebo *.world)")
+    bench.add_argument("--model-path", type=model_path, default=[], metavar="DIR[:DIR]",
+                       help="folders holding the models Gazebo worlds include (model://NAME)")
     bench.add_argument("--controllers", default=DEFAULT_CONTROLLER, metavar="LIST",
                        help="comma-separated built-in names or module:Class "
                             f"(default {DEFAULT_CONTROLLER})")
@@ -120,7 +123,7 @@ def _jobs(args):
         arenas += [generated_arena(s, family) for family in families for s in seeds]
     if args.worlds:
         with for_flag("--worlds"):
-            arenas += world_file_arenas(args.worlds)
+            arenas += world_file_arenas(args.worlds, args.model_path)
     controllers = parse_names(args.controllers, "--controllers")
     with for_flag("--controllers"):  # fail fast, before any work, on a bad name
         for spec in controllers:

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 from collections.abc import Iterator
 from contextlib import contextmanager
 
@@ -43,6 +44,36 @@ def non_negative_float(text: str) -> float:
     if not value >= 0:
         raise argparse.ArgumentTypeError("must be a number >= 0")
     return value
+
+
+def start_pose(text: str):
+    """``x,y,yaw_deg`` as a :class:`~turtlescout.geometry.Pose2D` (yaw in radians)."""
+    from turtlescout.geometry import Pose2D
+
+    try:
+        x, y, yaw_deg = (float(v) for v in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected x,y,yaw_deg, got {text!r}") from None
+    if not all(math.isfinite(v) for v in (x, y, yaw_deg)):
+        raise argparse.ArgumentTypeError(f"expected finite numbers, got {text!r}")
+    return Pose2D(x, y, math.radians(yaw_deg))
+
+
+def model_path(text: str) -> list:
+    """``DIR[:DIR]`` (like ``GAZEBO_MODEL_PATH``) as a list of folders."""
+    from pathlib import Path
+
+    return [Path(p) for p in text.split(os.pathsep) if p]
+
+
+def add_gazebo_arguments(parser) -> None:
+    """``--model-path`` and ``--start``, for Gazebo ``.world`` files."""
+    parser.add_argument("--model-path", type=model_path, default=[], metavar="DIR[:DIR]",
+                        help="folders holding the models a Gazebo world includes "
+                             "(model://NAME), before GAZEBO_MODEL_PATH")
+    parser.add_argument("--start", type=start_pose, default=None, metavar="X,Y,YAW_DEG",
+                        help="start pose for a Gazebo world (default: the saved robot's, "
+                             "else 0,0,0); write --start=-1,2,90 when x is negative")
 
 
 @contextmanager

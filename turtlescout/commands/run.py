@@ -12,6 +12,7 @@ from turtlescout import turtlebot2 as tb
 from turtlescout.commands.common import (
     EXIT_BAD_INPUT,
     EXIT_INTERRUPTED,
+    add_gazebo_arguments,
     for_flag,
     non_negative_int,
     positive_float,
@@ -30,12 +31,14 @@ def register(sub) -> None:
 
     run = sub.add_parser("run", help="play one contest and write its report")
     where = run.add_mutually_exclusive_group()
-    where.add_argument("--world", type=Path, help="a turtlescout-world/1 YAML file")
+    where.add_argument("--world", type=Path,
+                       help="a turtlescout-world/1 YAML file or a Gazebo .world file")
     where.add_argument("--arena-seed", type=non_negative_int, default=None,
                        help="a generated arena (default 0)")
     run.add_argument("--family", default=None, metavar="NAME",
                      help=f"family of the generated arena: {', '.join(FAMILIES)} "
                           f"(default {DEFAULT_FAMILY})")
+    add_gazebo_arguments(run)
     run.add_argument("--controller", default=DEFAULT_CONTROLLER,
                      help=f"built-in name or module:Class (default {DEFAULT_CONTROLLER})")
     run.add_argument("--mapper", default=DEFAULT_MAPPER, help=f"mapper (default {DEFAULT_MAPPER})")
@@ -107,7 +110,9 @@ def _run_world(args):
     if args.world is not None:
         if args.family is not None:
             raise InputError("--family: only for a generated arena (--arena-seed), not --world")
-        return resolve_world(args.world)
+        return resolve_world(args.world, model_path=args.model_path, start=args.start)
+    if args.model_path or args.start is not None:
+        raise InputError("--model-path, --start: only for a Gazebo world (--world FILE.world)")
     with for_flag("--family"):
         return resolve_world(0 if args.arena_seed is None else args.arena_seed, args.family)
 

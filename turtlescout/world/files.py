@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import math
 import os
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -42,13 +43,22 @@ SHAPE_FIELDS: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
 POSITIVE_FIELDS = ("size_x", "size_y", "radius", "height")
 
 
-def load_world(path: str | os.PathLike[str]) -> World:
-    """Read and validate a world file.
+GAZEBO_SUFFIXES = (".world", ".sdf")
+
+
+def load_world(path: str | os.PathLike[str], model_path: Sequence[str | os.PathLike[str]] = (),
+               start: Pose2D | None = None) -> World:
+    """Read and validate a world file: ``turtlescout-world/1`` YAML or a Gazebo world.
 
     Parameters
     ----------
     path : str or path-like
-        The file; it is named in error messages exactly as given.
+        The file; it is named in error messages exactly as given. ``.world`` and
+        ``.sdf`` files are read by :func:`turtlescout.world.gazebo.load_gazebo_world`.
+    model_path : sequence of paths
+        For a Gazebo world: folders to resolve ``model://NAME`` in.
+    start : Pose2D, optional
+        For a Gazebo world: the start pose, instead of the saved robot's.
 
     Returns
     -------
@@ -62,6 +72,12 @@ def load_world(path: str | os.PathLike[str]) -> World:
         One line naming the file and the offending field.
     """
     source = str(path)
+    if Path(path).suffix.lower() in GAZEBO_SUFFIXES:
+        from turtlescout.world.gazebo import load_gazebo_world
+
+        return load_gazebo_world(path, [Path(p) for p in model_path], start)
+    if start is not None or model_path:
+        raise input_error(source, "", "--start and --model-path are for Gazebo worlds only")
     try:
         text = Path(path).read_text(encoding="utf-8")
     except FileNotFoundError:
@@ -130,7 +146,7 @@ def parse_world(data: Any, source: str) -> World:
         _parse_obstacle(item, source, f"obstacles[{i}]") for i, item in enumerate(items)
     )
 
-    _check_start_clear(start, obstacles, source)
+    check_start_clear(start, obstacles, source)
     return World(obstacles=obstacles, start=start, name=name, source=source)
 
 
@@ -225,7 +241,7 @@ def _parse_obstacle(raw: Any, source: str, where: str) -> Obstacle:
     return Obstacle(shape=shape, **values)
 
 
-def _check_start_clear(start: Pose2D, obstacles: tuple[Obstacle, ...], source: str) -> None:
+def check_start_clear(start: Pose2D, obstacles: tuple[Obstacle, ...], source: str) -> None:
     """Reject a start whose robot disk overlaps an obstacle (touching is allowed)."""
     if float(min_signed_distance(obstacles, start.x, start.y)) >= BASE_RADIUS:
         return
