@@ -16,12 +16,14 @@ from turtlescout.contest.observers import RunObserver
 from turtlescout.contest.records import RunConfig, RunRecord, RunStatus
 from turtlescout.contest.referee import RefereeConfig
 from turtlescout.contest.runner import Progress, make_governor, run_contest
+from turtlescout.contest.signals import StopSignals
 from turtlescout.errors import InputError
-from turtlescout.robot.controllers.base import DEFAULT_CONTROLLER, load_controller
+from turtlescout.robot.controllers.base import CONTROLLERS, DEFAULT_CONTROLLER, load_controller
+from turtlescout.robot.controllers.isolated import ControllerFailed, IsolatedController
 from turtlescout.robot.mapping.base import DEFAULT_MAPPER, make_mapper
 from turtlescout.world.model import Pose2D, World
 
-__all__ = ["Result", "check_settings", "play", "resolve_world"]
+__all__ = ["Result", "check_controller", "check_settings", "play", "resolve_world"]
 
 
 @dataclass(frozen=True)
@@ -115,8 +117,11 @@ def play(
     Returns
     -------
     Result
-        Never raises for a controller fault or Ctrl-C: ``status`` says what happened,
-        and the outputs up to that point are written all the same.
+        Never raises for a controller fault, Ctrl-C or SIGTERM: ``status`` says what
+        happened (``tampered`` when the true pose moved as no robot can), and the
+        outputs up to that point are written all the same. A user's ``module:Class``
+        controller runs in its own process and sees only its observations; a class
+        or an instance runs in this one (trusted code).
 
     Raises
     ------
@@ -130,8 +135,12 @@ def play(
         governor=governor, referee=referee,
     )
     check_settings(config)
-    the_controller = load_controller(controller)
     the_mapper = make_mapper(mapper, seed=seed)
+    if out is not None:
+        from turtlescout.outputs.run_files import check_out_dir
+
+        check_out_dir(Path(out))  # before the contest, not after it
+    the_controller = _controller(controller)
     watchers = list(observers)
     replay = None
     if out is not None:
@@ -139,15 +148,18 @@ def play(
 
         replay = ReplayRecorder()  # report.html animates what it captures
         watchers.insert(0, replay)
-    record = run_contest(config, the_controller, the_mapper, watchers, progress)
     files: dict[str, Path] = {}
     out_dir = None if out is None else Path(out)
-    if out_dir is not None:
-        from turtlescout.outputs.run_files import write_outputs
-
+    with StopSignals() as stop:  # Ctrl-C and SIGTERM: stop the run, write it all the same
         try:
-            files = write_outputs(record, out_dir, replay.data)
-        except KeyboardInterrupt:  # a second Ctrl-C: finish writing all the same
+            record = run_contest(config, the_controller, the_mapper, watchers, progress, stop)
+        finally:
+            close = getattr(the_controller, "close", None)
+            if isinstance(the_controller, IsolatedController) and callable(close):
+                close()
+        if out_dir is not None:
+            from turtlescout.outputs.run_files import write_outputs
+
             files = write_outputs(record, out_dir, replay.data)
     return Result(record.status, record.metrics, out_dir, files, record.error, record)
 
@@ -178,6 +190,26 @@ def resolve_world(world: str | os.PathLike[str] | World | int, family: str | Non
         return load_world(world, model_path, start)
     raise InputError(f"world: expected a file path, a World or an arena seed, "
                      f"got {type(world).__name__}")
+
+
+def _controller(spec: Any):
+    """The controller to play: a user's ``module:Class`` runs in its own process (it
+    must not reach the simulator, so its module is never imported here); built-ins,
+    classes and instances run in this one."""
+    if isinstance(spec, str) and spec not in CONTROLLERS and ":" in spec:
+        try:
+            return IsolatedController(spec)
+        except ControllerFailed as exc:
+            raise InputError(str(exc)) from None
+    return load_controller(spec)
+
+
+def check_controller(spec: Any) -> None:
+    """Raise :class:`InputError` if ``spec`` names no loadable controller (a user's
+    ``module:Class`` is tried in a child process, as it will be played)."""
+    controller = _controller(spec)
+    if isinstance(controller, IsolatedController):
+        controller.close()
 
 
 def check_settings(config: RunConfig) -> None:

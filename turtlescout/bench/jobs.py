@@ -11,6 +11,7 @@ import hashlib
 import itertools
 import math
 import traceback
+from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -23,6 +24,8 @@ from turtlescout.errors import InputError
 from turtlescout.robot.mapping.base import DEFAULT_MAPPER
 from turtlescout.world.families import DEFAULT_FAMILY
 
+# The governor of every job before it was a setting: a job key names any other one.
+DEFAULT_GOVERNOR = "strict"
 WORLD_SUFFIXES = (".yaml", ".yml", ".world", ".sdf")
 
 
@@ -68,7 +71,7 @@ class Arena:
 
 @dataclass(frozen=True)
 class Job:
-    """One contest of a sweep."""
+    """One contest of a sweep: where, who, and the settings :func:`turtlescout.play` takes."""
 
     arena: Arena
     controller: str
@@ -76,15 +79,27 @@ class Job:
     odometry_noise: str = "gazebo"
     seed: int = 0
     time_limit_s: float = tb.TIME_LIMIT_S
+    governor: str = DEFAULT_GOVERNOR
+    scan_noise_std: float = 0.0
 
     @property
     def key(self) -> str:
-        """A stable, readable identity, e.g. ``arena-seed=3 controller=wander ... seed=0``."""
-        return (
+        """A stable, readable identity, e.g. ``arena-seed=3 controller=wander ... seed=0``.
+
+        The governor and the scan noise are named only when not the defaults
+        (``... time-limit=60 governor=scan scan-noise=0.02``), so that the keys of
+        ``results.jsonl`` files from before they were settings still match.
+        """
+        key = (
             f"{self.arena.key} controller={self.controller} mapper={self.mapper} "
             f"odometry-noise={self.odometry_noise} seed={self.seed} "
             f"time-limit={self.time_limit_s:g}"
         )
+        if self.governor != DEFAULT_GOVERNOR:
+            key += f" governor={self.governor}"
+        if self.scan_noise_std != 0.0:
+            key += f" scan-noise={float(self.scan_noise_std):.12g}"
+        return key
 
     def fields(self) -> dict[str, Any]:
         """The job's description as the first fields of its ``results.jsonl`` row."""
@@ -95,6 +110,8 @@ class Job:
             "controller": self.controller,
             "mapper": self.mapper,
             "odometry_noise": self.odometry_noise,
+            "governor": self.governor,
+            "scan_noise_std": self.scan_noise_std,
             "seed": self.seed,
             "time_limit_s": self.time_limit_s,
         }
@@ -160,12 +177,16 @@ def cross_product(
     noises: list[str],
     seeds: list[int],
     time_limit_s: float,
+    *,
+    governors: Sequence[str] = (DEFAULT_GOVERNOR,),
+    scan_noise_std: float = 0.0,
 ) -> list[Job]:
-    """Every combination, arena-major: arenas x controllers x mappers x noises x seeds."""
+    """Every combination, arena-major: arenas x controllers x mappers x noises x governors
+    x seeds, each with ``time_limit_s`` and ``scan_noise_std``."""
     return [
-        Job(arena, controller, mapper, noise, seed, time_limit_s)
-        for arena, controller, mapper, noise, seed in itertools.product(
-            arenas, controllers, mappers, noises, seeds
+        Job(arena, controller, mapper, noise, seed, time_limit_s, governor, scan_noise_std)
+        for arena, controller, mapper, noise, governor, seed in itertools.product(
+            arenas, controllers, mappers, noises, governors, seeds
         )
     ]
 
@@ -204,6 +225,7 @@ def failure_row(job: Job, status: str, error: str) -> dict[str, Any]:
 
 
 def timeout_row(job: Job, timeout_s: float) -> dict[str, Any]:
+    """The row of a job that outlived the job timeout of ``timeout_s`` wall seconds."""
     return failure_row(job, RunStatus.TIMEOUT,
                        f"exceeded the job timeout of {timeout_s:g} s wall time")
 
@@ -222,7 +244,8 @@ def run_job(job: Job, runs_dir: str | None = None) -> dict[str, Any]:
         out = None if runs_dir is None else Path(runs_dir) / run_folder_name(job)
         result = play(job.arena.build(), job.controller, job.mapper,
                       odometry_noise=job.odometry_noise, seed=job.seed,
-                      time_limit_s=job.time_limit_s, out=out)
+                      time_limit_s=job.time_limit_s, governor=job.governor,
+                      scan_noise_std=job.scan_noise_std, out=out)
         row = {**job.fields(), **result.metrics}
         row["key"] = job.key
         if result.record.traceback:

@@ -1,12 +1,13 @@
 """The sweep's summary, from ``results.jsonl`` rows alone.
 
-One line per controller (and per arena family, mapper, odometry noise and time
-limit, each when the sweep has more than one). ``n`` counts the jobs and ``failed``
-those that did not complete. The statistics are over the scored runs: those with
-metrics, i.e. the completed ones and those whose controller failed, scored up to the
-fault (the robot stops there, as in the contest); a timeout or a dead worker leaves
-no metrics. A run that never reached 90 % coverage has ``t90`` = infinity, so a
-median of "—" means that at least half of the runs never reached it.
+One line per controller (and per arena family, mapper, odometry noise, speed
+governor, scan noise and time limit, each when the sweep has more than one). ``n``
+counts the jobs and ``failed`` those that did not complete. The statistics are over
+the scored runs: those with metrics, i.e. the completed ones and those whose
+controller failed, scored up to the fault (the robot stops there, as in the
+contest); a timeout or a dead worker leaves no metrics. A run that never reached
+90 % coverage has ``t90`` = infinity, so a median of "—" means that at least half
+of the runs never reached it.
 """
 
 from __future__ import annotations
@@ -21,11 +22,15 @@ from typing import Any
 
 import numpy as np
 
+from turtlescout.bench.jobs import DEFAULT_GOVERNOR
 from turtlescout.contest.records import RunStatus
 from turtlescout.world.families import DEFAULT_FAMILY
 
 # Columns that split the table when they take more than one value.
-SWEPT = ("controller", "family", "mapper", "odometry_noise", "time_limit_s")
+SWEPT = ("controller", "family", "mapper", "odometry_noise", "governor", "scan_noise_std",
+         "time_limit_s")
+# The value of a setting in a row from before it was one.
+OLD_DEFAULTS = {"governor": DEFAULT_GOVERNOR, "scan_noise_std": 0.0}
 STAT_COLUMNS = (
     "n", "failed", "coverage_median", "coverage_min", "map_accuracy_median", "t90_median_s",
     "t95_median_s", "t99_median_s", "speed_violation_mean_s", "collisions_mean", "bumps_mean",
@@ -61,6 +66,8 @@ def _group_value(row: dict[str, Any], column: str) -> Any:
             generated = str(row.get("arena", "")).startswith("arena-seed ")
             return DEFAULT_FAMILY if generated else WORLD_FILE
         return row["family"] or WORLD_FILE
+    if column in OLD_DEFAULTS and row.get(column) is None:
+        return OLD_DEFAULTS[column]
     return row.get(column) if row.get(column) is not None else ""
 
 
@@ -114,7 +121,7 @@ def _mean(rows: list[dict[str, Any]], key: str) -> float | None:
 
 HEADERS = {
     "controller": "controller", "family": "family", "mapper": "mapper",
-    "odometry_noise": "odometry noise",
+    "odometry_noise": "odometry noise", "governor": "governor", "scan_noise_std": "scan noise",
     "time_limit_s": "time limit", "n": "n", "failed": "failed",
     "coverage_median": "coverage median", "coverage_min": "coverage min",
     "map_accuracy_median": "map accuracy median",
@@ -133,7 +140,7 @@ def _secs(v: float) -> str:
 
 
 FORMATS: dict[str, Callable[[Any], str]] = {
-    "time_limit_s": lambda v: f"{v:g} s",
+    "time_limit_s": lambda v: f"{v:g} s", "scan_noise_std": lambda v: f"{v:g} m",
     "coverage_median": _pct, "coverage_min": _pct, "map_accuracy_median": lambda v: f"{v:.3f}",
     "t90_median_s": _secs, "t95_median_s": _secs, "t99_median_s": _secs,
     "speed_violation_mean_s": lambda v: f"{v:.1f} s",
@@ -151,7 +158,7 @@ def markdown_table(summary: Summary) -> str:
             "n/a" if line[c] is None else FORMATS.get(c, str)(line[c]) for c in cols
         ])
     widths = [max(len(row[i]) for row in cells) for i in range(len(cols))]
-    numeric = [c not in SWEPT or c == "time_limit_s" for c in cols]
+    numeric = [c not in SWEPT or c in ("scan_noise_std", "time_limit_s") for c in cols]
 
     def fmt(row: list[str]) -> str:
         parts = [v.rjust(w) if num else v.ljust(w)

@@ -4,14 +4,22 @@ The folder's ``results.jsonl`` is the sweep's only state. A rerun with the same
 folder runs only the jobs whose key is not in it (and, with ``retry_failed``, those
 recorded as failed). On SIGINT or SIGTERM no further job starts, the workers are
 stopped, and their unfinished jobs are simply not recorded.
+
+One sweep at a time writes a folder: it holds an exclusive ``flock`` on
+``DIR/.lock`` (which names its pid) for as long as it runs, and a second one fails
+at once with :class:`~turtlescout.errors.InputError`. The lock belongs to the open
+file, so it goes with the process however that ends (a crash, SIGKILL); the file
+itself stays and blocks nothing.
 """
 
 from __future__ import annotations
 
+import contextlib
 import os
 import signal
 import sys
 import threading
+from collections.abc import Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, TextIO
@@ -19,8 +27,82 @@ from typing import Any, TextIO
 from turtlescout.bench.jobs import Job
 from turtlescout.bench.results import RESULTS_FILE, ResultsWriter, read_results
 from turtlescout.contest.records import RunStatus
+from turtlescout.errors import InputError
+
+try:
+    import fcntl
+except ImportError:  # not POSIX: no lock
+    fcntl = None
 
 RUNS_FOLDER = "runs"
+LOCK_FILE = ".lock"
+_held = threading.local()  # .folders: the folders this thread has locked, and how often
+
+
+@contextlib.contextmanager
+def sweep_lock(out_dir: Path) -> Iterator[None]:
+    """Hold the folder ``out_dir`` (created if needed) for one sweep, or fail at once.
+
+    Re-entrant within a thread (``turtlescout bench`` holds it around
+    :func:`run_sweep`, which takes it too). Where the file system cannot lock, a
+    warning is printed and the sweep goes on unprotected.
+
+    Raises
+    ------
+    InputError
+        ``DIR: in use by another bench (pid N)``, or the lock file cannot be opened.
+    """
+    path = out_dir / LOCK_FILE
+    try:
+        out_dir.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise InputError(f"{out_dir}: cannot create it: {exc.strerror or exc}") from None
+    folders = _held.__dict__.setdefault("folders", {})
+    name = os.path.realpath(out_dir)
+    if name in folders or fcntl is None:
+        folders[name] = folders.get(name, 0) + 1
+        try:
+            yield
+        finally:
+            folders[name] -= 1
+            if not folders[name]:
+                del folders[name]
+        return
+    try:
+        fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)  # not inherited by the workers
+    except OSError as exc:
+        raise InputError(f"{out_dir}: cannot create {path}: {exc.strerror or exc}") from None
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            pid = _lock_holder(fd)
+            raise InputError(f"{out_dir}: in use by another bench"
+                             + (f" (pid {pid})" if pid else "")) from None
+        except OSError as exc:  # a file system without locks
+            print(f"turtlescout: warning: {path}: cannot lock ({exc.strerror}); nothing "
+                  "stops a second bench from writing the folder too", file=sys.stderr)
+        else:
+            os.ftruncate(fd, 0)
+            os.pwrite(fd, f"{os.getpid()}\n".encode(), 0)
+        folders[name] = 1
+        try:
+            yield
+        finally:
+            del folders[name]
+            with contextlib.suppress(OSError):
+                os.ftruncate(fd, 0)  # still ours: the lock goes with the close below
+    finally:
+        os.close(fd)
+
+
+def _lock_holder(fd: int) -> int | None:
+    """The pid written in a lock file held by another process, if it wrote one yet."""
+    try:
+        text = os.pread(fd, 32, 0).decode("ascii").strip()
+    except (OSError, UnicodeDecodeError):
+        return None
+    return int(text) if text.isdigit() else None
 
 
 def default_workers() -> int:
@@ -129,10 +211,21 @@ def run_sweep(
     -------
     SweepOutcome
         ``stopped_by`` is the signal number when SIGINT/SIGTERM stopped it.
+
+    Raises
+    ------
+    InputError
+        Another sweep is writing ``out_dir`` (see :func:`sweep_lock`).
     """
+    with sweep_lock(out_dir):
+        return _run_sweep(jobs, out_dir, workers, scheduler, job_timeout_s, keep_runs,
+                          retry_failed, progress, stream)
+
+
+def _run_sweep(jobs, out_dir, workers, scheduler, job_timeout_s, keep_runs, retry_failed,
+               progress, stream) -> SweepOutcome:
     from tqdm import tqdm
 
-    out_dir.mkdir(parents=True, exist_ok=True)
     before = _recorded(out_dir)
     todo = _pending(jobs, before, retry_failed)
     retried = {j.key for j in todo}

@@ -6,6 +6,8 @@ input, 130 stopped by SIGINT (Ctrl-C), 143 stopped by SIGTERM.
 
 from __future__ import annotations
 
+import contextlib
+import math
 import signal
 import sys
 from pathlib import Path
@@ -53,6 +55,12 @@ def register(sub) -> None:
                        metavar="LIST", help=f"comma-separated mappers (default {DEFAULT_MAPPER})")
     bench.add_argument("--odometry-noise", default="gazebo", metavar="LIST",
                        help="comma-separated odometry noise profiles (default gazebo)")
+    bench.add_argument("--governor", "--governors", dest="governors", default="strict",
+                       metavar="LIST",
+                       help="comma-separated speed governors: strict (default), scan or off "
+                            "(see turtlescout run --help)")
+    bench.add_argument("--scan-noise", type=float, default=0.0, metavar="STD",
+                       help="Gaussian range noise of the scan, m (default 0)")
     bench.add_argument("--time-limit", type=positive_float, default=tb.TIME_LIMIT_S,
                        metavar="S", help=f"sim seconds per contest (default {tb.TIME_LIMIT_S:.0f})")
     bench.add_argument("--seeds", default="0", metavar="N-M", help="run seeds (default 0)")
@@ -79,8 +87,8 @@ def cmd_bench(args) -> int:
     """Run or resume the sweep of the flags in ``--out``; with ``--report``, only summarise.
 
     Returns 0 once the sweep is finished, 130 or 143 when SIGINT or SIGTERM stopped it
-    (the recorded jobs stay for the next run); bad flags raise
-    :class:`~turtlescout.errors.InputError`.
+    (the recorded jobs stay for the next run); bad flags, and an ``--out`` folder that
+    another bench is writing, raise :class:`~turtlescout.errors.InputError`.
     """
     if args.report is not None:
         return _report(args.report)
@@ -98,6 +106,7 @@ def cmd_bench(args) -> int:
 
 
 def _jobs(args):
+    from turtlescout.api import check_controller
     from turtlescout.bench.jobs import (
         cross_product,
         generated_arena,
@@ -105,7 +114,7 @@ def _jobs(args):
         parse_seed_range,
         world_file_arenas,
     )
-    from turtlescout.robot.controllers.base import load_controller
+    from turtlescout.contest.runner import GOVERNOR_MODES
     from turtlescout.robot.mapping.base import make_mapper
     from turtlescout.sim.odometry import noise_profile
 
@@ -127,7 +136,7 @@ def _jobs(args):
     controllers = parse_names(args.controllers, "--controllers")
     with for_flag("--controllers"):  # fail fast, before any work, on a bad name
         for spec in controllers:
-            load_controller(spec)
+            check_controller(spec)
     mappers = parse_names(args.mappers, "--mapper")
     with for_flag("--mapper"):
         for name in mappers:
@@ -136,42 +145,54 @@ def _jobs(args):
     with for_flag("--odometry-noise"):
         for name in noises:
             noise_profile(name)
+    governors = parse_names(args.governors, "--governor")
+    for name in governors:
+        if name not in GOVERNOR_MODES:
+            raise InputError(f"--governor: unknown governor mode '{name}' "
+                             f"(expected {', '.join(GOVERNOR_MODES)})")
+    if not (math.isfinite(args.scan_noise) and args.scan_noise >= 0):
+        raise InputError("--scan-noise: must be a number >= 0")
     seeds = parse_seed_range(args.seeds, "--seeds")
-    return cross_product(arenas, controllers, mappers, noises, seeds, args.time_limit)
+    return cross_product(arenas, controllers, mappers, noises, seeds, args.time_limit,
+                         governors=governors, scan_noise_std=args.scan_noise)
 
 
 def _sweep(args, jobs, timeout: float | None) -> int:
     from turtlescout.bench.results import RESULTS_FILE, read_results
     from turtlescout.bench.summary import write_summary
-    from turtlescout.bench.sweep import default_workers, pending_jobs, run_sweep
+    from turtlescout.bench.sweep import default_workers, pending_jobs, run_sweep, sweep_lock
 
-    client, owned = None, False
-    if args.scheduler:
-        from turtlescout.bench.dask_backend import connect
+    with contextlib.ExitStack() as held:
+        with for_flag("--out"):  # for the whole sweep, from the count of jobs to do
+            held.enter_context(sweep_lock(args.out))
+        client, owned = None, False
+        if args.scheduler:
+            from turtlescout.bench.dask_backend import connect
 
-        with for_flag("--scheduler"):
-            client, owned = connect(args.scheduler)
-    try:
-        todo = len(pending_jobs(jobs, args.out, args.retry_failed))
-        where = (f"the Dask cluster at {args.scheduler}" if client is not None
-                 else _count(min(args.workers or default_workers(), max(todo, 1)),
-                             "local worker"))
-        print(f"bench: {_count(len(jobs), 'job')}, {len(jobs) - todo} already in "
-              f"{args.out / RESULTS_FILE}, {todo} to run on {where}", file=sys.stderr)
-        outcome = run_sweep(
-            jobs, args.out, workers=args.workers, scheduler=client, job_timeout_s=timeout,
-            keep_runs=args.keep_runs, retry_failed=args.retry_failed, progress=not args.quiet,
-        )
-    finally:
-        if owned:
-            client.close()
-    if not outcome.finished:
-        print(f"turtlescout: stopped: {outcome.done_before + outcome.recorded} of "
-              f"{outcome.total} jobs recorded in {args.out / RESULTS_FILE}; run the same "
-              "command again to finish", file=sys.stderr)
-        return EXIT_TERMINATED if outcome.stopped_by == signal.SIGTERM else EXIT_INTERRUPTED
-    results = read_results(args.out / RESULTS_FILE)
-    _print_summary(write_summary(results.rows, args.out), args.out)
+            with for_flag("--scheduler"):
+                client, owned = connect(args.scheduler)
+        try:
+            todo = len(pending_jobs(jobs, args.out, args.retry_failed))
+            where = (f"the Dask cluster at {args.scheduler}" if client is not None
+                     else _count(min(args.workers or default_workers(), max(todo, 1)),
+                                 "local worker"))
+            print(f"bench: {_count(len(jobs), 'job')}, {len(jobs) - todo} already in "
+                  f"{args.out / RESULTS_FILE}, {todo} to run on {where}", file=sys.stderr)
+            outcome = run_sweep(
+                jobs, args.out, workers=args.workers, scheduler=client, job_timeout_s=timeout,
+                keep_runs=args.keep_runs, retry_failed=args.retry_failed,
+                progress=not args.quiet,
+            )
+        finally:
+            if owned:
+                client.close()
+        if not outcome.finished:
+            print(f"turtlescout: stopped: {outcome.done_before + outcome.recorded} of "
+                  f"{outcome.total} jobs recorded in {args.out / RESULTS_FILE}; run the same "
+                  "command again to finish", file=sys.stderr)
+            return EXIT_TERMINATED if outcome.stopped_by == signal.SIGTERM else EXIT_INTERRUPTED
+        results = read_results(args.out / RESULTS_FILE)
+        _print_summary(write_summary(results.rows, args.out), args.out)
     return 0
 
 

@@ -22,6 +22,14 @@ def non_negative_int(text: str) -> int:
     return value
 
 
+def port(text: str) -> int:
+    """``argparse`` type: a TCP port, 0 to 65535 (0: the system picks a free one)."""
+    value = int(text)
+    if not 0 <= value <= 65535:
+        raise argparse.ArgumentTypeError(f"must be a port number from 0 to 65535, got {text}")
+    return value
+
+
 def positive_float(text: str) -> float:
     """``argparse`` type: a finite number > 0."""
     value = float(text)

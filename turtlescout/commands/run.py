@@ -15,6 +15,7 @@ from turtlescout.commands.common import (
     add_gazebo_arguments,
     for_flag,
     non_negative_int,
+    port,
     positive_float,
 )
 from turtlescout.contest.records import RunStatus
@@ -69,13 +70,14 @@ def add_live_arguments(parser, speed_default: str) -> None:
                         help="serve a live view to Foxglove over WebSocket")
     parser.add_argument("--host", default="127.0.0.1",
                         help="address the live view listens on (default 127.0.0.1)")
-    parser.add_argument("--port", type=non_negative_int, default=8765,
+    parser.add_argument("--port", type=port,
+                        default=8765,
                         help="port of the live view (default 8765; 0 picks a free one)")
     parser.add_argument("--speed", default=None, metavar="X|max",
                         help=f"pace at X times real time, or max (default {speed_default})")
 
 
-def _observers(args) -> list:
+def _observers(args, out: Path) -> list:
     """Pacing, live view and recording, from the flags (servers start here, fail fast)."""
     from turtlescout.outputs.live import LiveObserver, Pacer, parse_speed
 
@@ -86,6 +88,8 @@ def _observers(args) -> list:
     if args.record is not None:
         from turtlescout.outputs.mcap_record import McapRecorder, check_record_path
 
+        if args.record.resolve().is_relative_to(out.resolve()):
+            out.mkdir(parents=True, exist_ok=True)  # --record inside --out (checked writable)
         with for_flag("--record"):
             check_record_path(args.record)
     with for_flag("--live"):
@@ -124,8 +128,8 @@ def cmd_run(args) -> int:
     interrupted, 1 when the run crashed; bad flags raise
     :class:`~turtlescout.errors.InputError`.
     """
-    from turtlescout.api import play
-    from turtlescout.robot.controllers.base import load_controller
+    from turtlescout.api import check_controller, play
+    from turtlescout.outputs.run_files import check_out_dir
     from turtlescout.robot.mapping.base import make_mapper
 
     world = _run_world(args)
@@ -133,11 +137,13 @@ def cmd_run(args) -> int:
         if not (math.isfinite(args.scan_noise) and args.scan_noise >= 0):
             raise InputError("must be a number >= 0")
     with for_flag("--controller"):  # fail fast, before any work, on a bad name
-        load_controller(args.controller)
+        check_controller(args.controller)
     with for_flag("--mapper"):
         make_mapper(args.mapper)
     out = args.out or Path("runs") / time.strftime("%Y%m%d-%H%M%S")
-    observers = _observers(args)
+    with for_flag("--out"):
+        check_out_dir(out)  # now, not after the contest; and --record may go inside it
+    observers = _observers(args, out)
     bar = None if args.quiet else _progress_bar(args.time_limit)
     result = None
     try:
@@ -158,8 +164,12 @@ def cmd_run(args) -> int:
         print(f"turtlescout: error: controller {args.controller}: {result.error} "
               f"(traceback in {out / 'traceback.txt'})", file=sys.stderr)
         return EXIT_BAD_INPUT
+    if result.status == RunStatus.TAMPERED:
+        print(f"turtlescout: error: controller {args.controller}: {result.error} "
+              f"(the run is not scored)", file=sys.stderr)
+        return EXIT_BAD_INPUT
     if result.status == RunStatus.INTERRUPTED:
-        return EXIT_INTERRUPTED
+        return 128 + result.record.stop_signal if result.record.stop_signal else EXIT_INTERRUPTED
     if result.status == RunStatus.CRASHED:
         print(f"turtlescout: internal error: {result.error} (see {out / 'traceback.txt'})",
               file=sys.stderr)

@@ -25,6 +25,7 @@ class RunStatus(StrEnum):
     RUNNING = "running"
     COMPLETED = "completed"
     CONTROLLER_ERROR = "controller-error"  # the controller raised or sent a bad command
+    TAMPERED = "tampered"  # the robot moved as no robot can: something wrote the simulator
     INTERRUPTED = "interrupted"  # Ctrl-C
     CRASHED = "crashed"  # a fault of turtlescout's
     TIMEOUT = "timeout"  # bench only: the job exceeded its wall-time budget
@@ -104,5 +105,6 @@ class RunRecord:
     scorer: Scorer | None = None
     metrics: dict = field(default_factory=dict)
     explored_at_s: float | None = None  # when the controller declared the arena explored
+    stop_signal: int | None = None  # SIGINT or SIGTERM, when one interrupted the run
     # The SLAM's final best particle's trajectory (t, x, y, yaw) in the world, if any.
     best_trajectory: np.ndarray | None = None

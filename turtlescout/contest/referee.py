@@ -16,6 +16,11 @@ from turtlescout.world.model import World
 from turtlescout.world.shapes import min_signed_distance
 
 EPISODE_GAP_S = 0.2  # a contact gap shorter than this continues the same episode
+# Motion no TurtleBot can make (the Kobuki tops out near 0.7 m/s and 3 rad/s): a true
+# pose that jumps faster, or sinks this deep into an obstacle, was written from outside.
+IMPOSSIBLE_SPEED = 2.0  # m/s between two truth samples
+IMPOSSIBLE_TURN_RATE = 20.0  # rad/s
+IMPOSSIBLE_PENETRATION = 0.05  # m of the body inside an obstacle
 
 
 @dataclass(frozen=True)
@@ -51,6 +56,7 @@ class Referee:
         self._x: list[float] = []
         self._y: list[float] = []
         self._v: list[float] = []
+        self._yaw: list[float] = []
         self.bumps: list[Bump] = []
         self._last_contact: dict[int, float] = {}
 
@@ -60,9 +66,11 @@ class Referee:
             self._x.append(s.x)
             self._y.append(s.y)
             self._v.append(s.v_forward)
+            self._yaw.append(s.yaw)
             for c in s.contacts:
                 last = self._last_contact.get(c.obstacle, -math.inf)
-                if s.time - last > EPISODE_GAP_S:
+                # Bumps count up to the time limit, as the path and the speeds do.
+                if s.time - last > EPISODE_GAP_S and s.time <= self.config.time_limit_s + 1e-9:
                     visible = self.world.obstacles[c.obstacle].visible
                     self.bumps.append(Bump(s.time, c.x, c.y, c.obstacle, visible))
                 self._last_contact[c.obstacle] = s.time
@@ -116,6 +124,30 @@ class Referee:
         idx = np.arange(1, len(v) + 1)
         lo = np.maximum(0, idx - window)
         return (csum[idx] - csum[lo]) / (idx - lo)
+
+    def tampering(self) -> str | None:
+        """What the true pose did that no robot can do (None if nothing): a jump faster
+        than :data:`IMPOSSIBLE_SPEED` or :data:`IMPOSSIBLE_TURN_RATE` between two
+        samples, or the body :data:`IMPOSSIBLE_PENETRATION` deep inside an obstacle."""
+        t = np.asarray(self._t)
+        if len(t) < 2:
+            return None
+        x, y, yaw = np.asarray(self._x), np.asarray(self._y), np.asarray(self._yaw)
+        dt = np.maximum(np.diff(t), 1e-9)
+        step = np.hypot(np.diff(x), np.diff(y))
+        turn = np.abs(np.angle(np.exp(1j * np.diff(yaw))))
+        jumps = np.flatnonzero((step > IMPOSSIBLE_SPEED * dt) | (turn > IMPOSSIBLE_TURN_RATE * dt))
+        if len(jumps):
+            k = jumps[0]
+            return (f"the true pose jumped {step[k]:.2f} m and {math.degrees(turn[k]):.0f}° "
+                    f"in {dt[k]:.2f} s at t = {t[k + 1]:.2f} s")
+        solid = [ob for ob in self.world.obstacles if ob.height > tb.BASE_Z_MIN]  # not rolled over
+        depth = tb.BASE_RADIUS - min_signed_distance(solid, x, y)
+        inside = np.flatnonzero(depth > IMPOSSIBLE_PENETRATION)
+        if len(inside):
+            k = inside[0]
+            return (f"the robot was {depth[k]:.2f} m inside an obstacle at t = {t[k]:.2f} s")
+        return None
 
     def clearance(self) -> np.ndarray:
         """Distance from the body edge to the nearest obstacle of any height."""

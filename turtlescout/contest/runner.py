@@ -8,7 +8,9 @@ the run is interrupted. Callers normally use :func:`turtlescout.play`.
 
 from __future__ import annotations
 
+import contextlib
 import math
+import signal
 import time
 import traceback
 from collections.abc import Callable, Sequence
@@ -20,6 +22,7 @@ from turtlescout.contest.observers import ObserverGroup, RunObserver, StepFrame,
 from turtlescout.contest.records import RunConfig, RunRecord, RunStatus, TrajectoryRow
 from turtlescout.contest.referee import Referee, RefereeConfig
 from turtlescout.contest.scoring import Scorer, first_time_reaching
+from turtlescout.contest.signals import StopSignals
 from turtlescout.errors import InputError
 from turtlescout.geometry import Pose2D
 from turtlescout.msgs import Observation, Twist
@@ -56,8 +59,10 @@ class Contest:
         mapper: Mapper,
         observers: Sequence[RunObserver] = (),
         progress: Progress | None = None,
+        stop: StopSignals | None = None,
     ):
         self.start_wall = time.perf_counter()
+        self.stop = stop or StopSignals()
         self.config = config
         world = config.world
         self.record = rec = RunRecord(config)
@@ -82,7 +87,9 @@ class Contest:
         """Reset the controller (raises :class:`ControllerError` if it fails)."""
         info = ControllerInfo(self.config.seed, self.config.time_limit_s, CONTROL_PERIOD_S,
                               self.config.governor)
-        self.stack = RobotStack(self.controller, self.mapper, info, make_governor(self.config))
+        governor = make_governor(self.config)
+        with self._controller_faults("reset()"):
+            self.stack = RobotStack(self.controller, self.mapper, info, governor)
 
     @property
     def time_up(self) -> bool:
@@ -101,7 +108,21 @@ class Contest:
 
     def decide(self, obs: Observation) -> Twist:
         """The controller's checked command for ``obs``."""
-        return self.stack.decide(obs)
+        with self._controller_faults("step()"):
+            return self.stack.decide(obs)
+
+    @contextlib.contextmanager
+    def _controller_faults(self, call: str):
+        """A controller's own ``sys.exit()`` or ``KeyboardInterrupt`` is its fault; a
+        real Ctrl-C or SIGTERM (seen by :attr:`stop`) is not."""
+        try:
+            yield
+        except KeyboardInterrupt:
+            if self.stop.received is not None:
+                raise
+            raise ControllerError(f"{call} raised KeyboardInterrupt") from None
+        except SystemExit as exc:
+            raise ControllerError(f"{call} called sys.exit({exc.code!r})") from None
 
     def act(self, requested: Twist) -> Twist:
         """Send ``requested`` through the governor, simulate one control period, and
@@ -156,6 +177,10 @@ class Contest:
             sim.command(Twist())
             with _ignore_interrupt():
                 rec.referee.observe(sim.advance(CONTROL_PERIOD_S))
+        tampering = rec.referee.tampering()
+        if tampering is not None and status in (RunStatus.COMPLETED, RunStatus.CONTROLLER_ERROR):
+            rec.status = RunStatus.TAMPERED
+            rec.error = f"{tampering}: something moved the robot from outside the simulation"
         rec.sim_time_s = min(sim.time, config.time_limit_s)
         rec.wall_time_s = time.perf_counter() - self.start_wall
         rec.final_map = self.mapper.grid()
@@ -173,28 +198,36 @@ def run_contest(
     mapper: Mapper,
     observers: Sequence[RunObserver] = (),
     progress: Progress | None = None,
+    stop: StopSignals | None = None,
 ) -> RunRecord:
     """Play one contest with ``controller`` and return its record.
 
     Never raises for controller faults: the record's status says what happened. A
     ``KeyboardInterrupt`` ends the run with status ``interrupted``; the record is
-    still complete up to that point.
+    still complete up to that point; so does SIGTERM (``stop`` handles both; pass one
+    that stays active while the caller writes the outputs).
     """
-    contest = Contest(config, controller, mapper, observers, progress)
+    stop = stop or StopSignals()
     status, error, trace = RunStatus.COMPLETED, None, None
-    try:
-        contest.start()
-        while not contest.time_up:
-            obs = contest.sense()
-            contest.act(contest.decide(obs))
-        contest.stop_at_limit()
-    except ControllerError as exc:
-        status, error, trace = RunStatus.CONTROLLER_ERROR, str(exc), traceback.format_exc()
-    except KeyboardInterrupt:
-        status, error = RunStatus.INTERRUPTED, "interrupted by the user"
-    except Exception as exc:  # a fault of ours: keep what we have, report it
-        status, error, trace = RunStatus.CRASHED, repr(exc), traceback.format_exc()
-    return contest.finish(status, error, trace)
+    with stop:
+        contest = Contest(config, controller, mapper, observers, progress, stop)
+        try:
+            contest.start()
+            while not contest.time_up:
+                obs = contest.sense()
+                contest.act(contest.decide(obs))
+            contest.stop_at_limit()
+        except ControllerError as exc:
+            status, error = RunStatus.CONTROLLER_ERROR, str(exc)
+            trace = exc.traceback or traceback.format_exc()
+        except KeyboardInterrupt:
+            status = RunStatus.INTERRUPTED
+            error = ("interrupted by SIGTERM" if stop.received == signal.SIGTERM
+                     else "interrupted by the user")
+        except Exception as exc:  # a fault of ours: keep what we have, report it
+            status, error, trace = RunStatus.CRASHED, repr(exc), traceback.format_exc()
+        contest.record.stop_signal = stop.received
+        return contest.finish(status, error, trace)
 
 
 def make_governor(config: RunConfig) -> SpeedGovernor | bool:

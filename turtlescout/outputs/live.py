@@ -47,7 +47,7 @@ from foxglove.messages import (
     Vector2,
     Vector3,
 )
-from foxglove.websocket import Capability, WebSocketServer
+from foxglove.websocket import Capability, ServerListener, WebSocketServer
 
 from turtlescout import turtlebot2 as tb
 from turtlescout.contest.records import RunStatus
@@ -359,14 +359,51 @@ class FoxglovePublisher:
 # -- the live server -------------------------------------------------------------------------
 
 
-class _Listener:
-    """Sets ``flag`` when a client subscribes (called on the server's thread)."""
+class _Listener(ServerListener):
+    """Sets ``flag`` when a client subscribes (called on the server's thread).
+
+    The server calls the ``ServerListener`` method of each event and logs a
+    ``Callback failed`` error (a line on stderr) for one that is missing: one per
+    channel when a client leaves, without ``on_unsubscribe``. So every method is
+    here, doing nothing but ``on_subscribe``; the base class supplies any that a
+    later SDK adds.
+    """
 
     def __init__(self, flag: threading.Event):
         self.flag = flag
 
     def on_subscribe(self, client, channel) -> None:
         self.flag.set()
+
+    def on_unsubscribe(self, client, channel) -> None:
+        pass
+
+    def on_client_advertise(self, client, channel) -> None:
+        pass
+
+    def on_client_unadvertise(self, client, client_channel_id) -> None:
+        pass
+
+    def on_message_data(self, client, client_channel_id, data) -> None:
+        pass
+
+    def on_get_parameters(self, client, param_names, request_id=None) -> list:
+        return []
+
+    def on_set_parameters(self, client, parameters, request_id=None) -> list:
+        return parameters
+
+    def on_parameters_subscribe(self, param_names) -> None:
+        pass
+
+    def on_parameters_unsubscribe(self, param_names) -> None:
+        pass
+
+    def on_connection_graph_subscribe(self) -> None:
+        pass
+
+    def on_connection_graph_unsubscribe(self) -> None:
+        pass
 
 
 def start_live_server(host: str, port: int, context: foxglove.Context,
@@ -432,8 +469,18 @@ class LiveObserver:
 # -- pacing -----------------------------------------------------------------------------------
 
 
+MIN_SPEED = 1e-3  # the slowest pace: 1000 s of wall time per sim second (far slower overflows)
+
+
 def parse_speed(text: str) -> float | None:
-    """``--speed``: a positive factor of real time, or ``max`` (None: unpaced)."""
+    """``--speed``: a positive factor of real time, or ``max`` (None: unpaced).
+
+    Raises
+    ------
+    InputError
+        Not a number, not positive, or below :data:`MIN_SPEED` (whose pauses would
+        overflow the clock).
+    """
     if text.strip().lower() == "max":
         return None
     try:
@@ -442,6 +489,9 @@ def parse_speed(text: str) -> float | None:
         value = math.nan
     if not (math.isfinite(value) and value > 0):
         raise InputError(f"expected a positive number or 'max', got '{text}'")
+    if value < MIN_SPEED:
+        raise InputError(f"must be at least {MIN_SPEED:g} (times real time) or 'max', "
+                         f"got '{text}'")
     return value
 
 

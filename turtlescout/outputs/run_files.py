@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+import contextlib
 import json
 from pathlib import Path
 
 import numpy as np
 
 from turtlescout.contest.records import RunRecord, TrajectoryRow
+from turtlescout.errors import InputError
 from turtlescout.outputs.html_report import save_html_report
 from turtlescout.outputs.mapfiles import write_ros_map
 from turtlescout.outputs.replay_data import ReplayData
@@ -15,6 +17,37 @@ from turtlescout.outputs.report import save_report
 
 # All poses in the world frame; odometry and the estimate placed there by the start pose.
 TRAJECTORY_COLUMNS = TrajectoryRow._fields
+
+
+def check_out_dir(out_dir: Path) -> None:
+    """Check, before a contest, that ``out_dir`` can be made and written; leave no trace.
+
+    Raises
+    ------
+    InputError
+        ``DIR: exists and is not a folder``, ``DIR: cannot create it: ...`` or
+        ``DIR: cannot write in it: ...`` (a read-only folder, a pseudo-filesystem).
+    """
+    out_dir = Path(out_dir)
+    if out_dir.exists() and not out_dir.is_dir():
+        raise InputError(f"{out_dir}: exists and is not a folder")
+    created = [p for p in (out_dir, *out_dir.parents) if not p.exists()]
+    try:
+        out_dir.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise InputError(f"{out_dir}: cannot create it: {exc.strerror or exc}") from None
+    probe = out_dir / ".turtlescout-write-check"
+    try:
+        probe.write_text("ok\n")
+        if probe.read_text() != "ok\n":
+            raise OSError("what was written does not read back")
+        probe.unlink()
+    except OSError as exc:
+        raise InputError(f"{out_dir}: cannot write in it: {exc.strerror or exc}") from None
+    finally:
+        for folder in created:  # innermost first: the run makes them again when it writes
+            with contextlib.suppress(OSError):
+                folder.rmdir()
 
 
 def trajectory_table(rec: RunRecord) -> tuple[np.ndarray, tuple[str, ...]]:

@@ -9,16 +9,25 @@ an agent that picks its own commands (the Gymnasium environment) skips ``decide`
 from __future__ import annotations
 
 import math
+import numbers
 from dataclasses import dataclass
 
 from turtlescout.msgs import BumperStates, LaserScan, Observation, Odometry, Twist
 from turtlescout.robot.controllers.base import Controller, ControllerInfo
+from turtlescout.robot.controllers.isolated import ControllerFailed
 from turtlescout.robot.mapping.base import Mapper
 from turtlescout.robot.safety.governor import GovernorConfig, SpeedGovernor
 
 
 class ControllerError(Exception):
-    """The controller raised or returned an invalid command."""
+    """The controller raised or returned an invalid command.
+
+    ``traceback`` is the controller's own, when it ran in another process.
+    """
+
+    def __init__(self, message: str, traceback: str | None = None):
+        super().__init__(message)
+        self.traceback = traceback
 
 
 @dataclass
@@ -53,6 +62,8 @@ class RobotStack:
         if controller is not None:
             try:
                 controller.reset(info)
+            except ControllerFailed as exc:
+                raise ControllerError(str(exc), exc.traceback) from exc
             except Exception as exc:
                 raise ControllerError(f"reset() raised {type(exc).__name__}: {exc}") from exc
 
@@ -75,6 +86,8 @@ class RobotStack:
         assert self.controller is not None, "a stack without a controller cannot decide"
         try:
             cmd = self.controller.step(obs)
+        except ControllerFailed as exc:
+            raise ControllerError(str(exc), exc.traceback) from exc
         except Exception as exc:
             raise ControllerError(f"step() raised {type(exc).__name__}: {exc}") from exc
         return check_command(cmd)
@@ -94,10 +107,9 @@ def check_command(cmd) -> Twist:
     """``cmd`` if it is a finite :class:`Twist`, else :class:`ControllerError`."""
     if not isinstance(cmd, Twist):
         raise ControllerError(f"step() returned {type(cmd).__name__}, expected Twist")
-    try:
-        finite = math.isfinite(cmd.linear_x) and math.isfinite(cmd.angular_z)
-    except TypeError:
-        raise ControllerError(f"step() returned a Twist with non-numeric fields {cmd}") from None
-    if not finite:
+    fields = (cmd.linear_x, cmd.angular_z)
+    if not all(isinstance(v, numbers.Real) and not isinstance(v, bool) for v in fields):
+        raise ControllerError(f"step() returned a Twist with non-numeric fields {cmd}")
+    if not (math.isfinite(cmd.linear_x) and math.isfinite(cmd.angular_z)):
         raise ControllerError(f"step() returned a non-finite command {cmd}")
-    return cmd
+    return Twist(float(cmd.linear_x), float(cmd.angular_z))

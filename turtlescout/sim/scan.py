@@ -47,6 +47,7 @@ class DepthScanner:
         depth = ranges * self._cos
         invalid = (self._geomid < 0) | (depth < tb.SCAN_RANGE_MIN) | (depth > tb.SCAN_RANGE_MAX)
         ranges[invalid] = np.nan
+        ranges.flags.writeable = False  # every consumer shares it: nobody may change it
         return LaserScan(
             stamp=stamp,
             angle_min=tb.SCAN_ANGLE_MIN,

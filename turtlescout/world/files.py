@@ -13,12 +13,28 @@ Lengths are metres, angles degrees; ``x``, ``y`` are centres in the world frame 
 ``start`` is the robot base centre. Every problem is reported as a one-line
 :class:`~turtlescout.errors.InputError` such as
 ``arena.yaml: obstacles[3].radius: must be > 0``.
+
+Limits, for the obstacles of Gazebo worlds (:mod:`turtlescout.world.gazebo`) too:
+
+* ``x`` and ``y`` (obstacle centres and the start) lie within :data:`MAX_COORD`
+  (50 m) of the origin on either axis; ``size_x``, ``size_y``, ``radius`` and
+  ``height`` are in ``(0, MAX_SIZE]`` (50 m); ``yaw_deg`` is any finite number. The
+  largest world then spans at most 200 m (a 50 m radius at 50 m), a ground-truth
+  raster of about 4000 x 4000 cells of 5 cm (some 1.5 GB while it is built), where a
+  huge finite number would otherwise ask for many gigabytes or overflow. The mapper
+  covers 20 m, so real arenas stay far inside these limits.
+* The file is plain YAML: anchors and aliases (``&a``, ``*a``, and so ``<<: *a``)
+  and duplicate keys are errors naming the line, as is nesting deeper than
+  :data:`MAX_DEPTH`; a value quoted in a message is cut to about
+  :data:`QUOTE_LIMIT` characters, so every message stays one short line.
 """
 
 from __future__ import annotations
 
 import math
 import os
+import re
+import reprlib
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -41,6 +57,12 @@ SHAPE_FIELDS: dict[str, tuple[tuple[str, ...], tuple[str, ...]]] = {
     "cylinder": (("x", "y", "radius", "height"), ()),
 }
 POSITIVE_FIELDS = ("size_x", "size_y", "radius", "height")
+COORD_FIELDS = ("x", "y")
+MAX_COORD = 50.0  # m: |x|, |y| of every obstacle centre and of the start
+MAX_SIZE = 50.0  # m: the largest size_x, size_y, radius and height
+MAX_DEPTH = 16  # YAML nesting levels, scalars included (a world file needs 4)
+QUOTE_LIMIT = 60  # characters of a value quoted in an error message
+YAML_PROBLEM_LIMIT = 160  # characters of a YAML parser's own message
 
 
 GAZEBO_SUFFIXES = (".world", ".sdf")
@@ -89,7 +111,7 @@ def load_world(path: str | os.PathLike[str], model_path: Sequence[str | os.PathL
     except OSError as exc:
         raise input_error(source, "", f"cannot read: {exc.strerror or exc}") from None
     try:
-        data = yaml.safe_load(text)
+        data = yaml.load(text, Loader=_WorldLoader)  # a stricter SafeLoader
     except yaml.YAMLError as exc:
         raise _yaml_error(source, exc) from None
     return parse_world(data, source)
@@ -124,7 +146,8 @@ def parse_world(data: Any, source: str) -> World:
     if "format" not in data:
         raise input_error(source, "format", f"missing (expected {FORMAT!r})")
     if data["format"] != FORMAT:
-        raise input_error(source, "format", f"expected {FORMAT!r}, got {data['format']!r}")
+        got = short_repr(data["format"])
+        raise input_error(source, "format", f"expected {FORMAT!r}, got {got}")
     _check_keys(data, TOP_KEYS, source, "")
 
     name = data.get("name")
@@ -208,8 +231,9 @@ def _parse_start(data: dict, source: str) -> Pose2D:
             f"must be a mapping like {{x: 0, y: 0, yaw_deg: 0}}, got {_describe(raw)}",
         )
     _check_keys(raw, START_KEYS, source, "start")
-    x = _required_number(raw, "x", source, "start")
-    y = _required_number(raw, "y", source, "start")
+    x, y = (_required_number(raw, key, source, "start") for key in COORD_FIELDS)
+    for key, value in zip(COORD_FIELDS, (x, y), strict=True):
+        _check_limit(key, value, source, f"start.{key}")
     yaw_deg = _number(raw["yaw_deg"], source, "start.yaw_deg") if "yaw_deg" in raw else 0.0
     return Pose2D(x, y, math.radians(yaw_deg))
 
@@ -222,7 +246,9 @@ def _parse_obstacle(raw: Any, source: str, where: str) -> Obstacle:
     shape = raw["shape"]
     if not isinstance(shape, str) or shape not in SHAPE_FIELDS:
         raise input_error(
-            source, f"{where}.shape", f"unknown shape {shape!r} (expected box or cylinder)"
+            source,
+            f"{where}.shape",
+            f"unknown shape {short_repr(shape)} (expected box or cylinder)",
         )
     required, optional = SHAPE_FIELDS[shape]
     _check_keys(raw, ("shape", *required, *optional, "name"), source, where)
@@ -231,9 +257,8 @@ def _parse_obstacle(raw: Any, source: str, where: str) -> Obstacle:
     for name in optional:
         if name in raw:
             values[name] = _number(raw[name], source, f"{where}.{name}")
-    for name in POSITIVE_FIELDS:
-        if name in values and values[name] <= 0.0:
-            raise input_error(source, f"{where}.{name}", "must be > 0")
+    for name, value in values.items():
+        _check_limit(name, value, source, f"{where}.{name}")
     if "name" in raw:
         if not isinstance(raw["name"], str):
             raise input_error(source, f"{where}.name", "must be a string")
@@ -247,16 +272,44 @@ def check_start_clear(start: Pose2D, obstacles: tuple[Obstacle, ...], source: st
         return
     for i, ob in enumerate(obstacles):
         if float(signed_distance(ob, start.x, start.y)) < BASE_RADIUS:
-            label = f"obstacles[{i}]" + (f" {ob.name!r}" if ob.name else "")
+            label = f"obstacles[{i}]" + (f" {short_repr(ob.name)}" if ob.name else "")
             raise input_error(
                 source, "start", f"robot at ({start.x:g}, {start.y:g}) overlaps {label}"
             )
 
 
+def limit_problem(field: str, value: float) -> str | None:
+    """Why ``value`` is out of range for the obstacle or start ``field`` (None: it is not).
+
+    ``x`` and ``y`` must lie within :data:`MAX_COORD`; sizes (``size_x``, ``size_y``,
+    ``radius``, ``height``) in ``(0, MAX_SIZE]``; NaN never passes. Other fields
+    (``yaw_deg``) have no limit here.
+    """
+    if field in COORD_FIELDS and not abs(value) <= MAX_COORD:
+        return f"must be between {-MAX_COORD:g} and {MAX_COORD:g} m, got {value:g}"
+    if field in POSITIVE_FIELDS:
+        if value <= 0.0:
+            return "must be > 0"
+        if not value <= MAX_SIZE:
+            return f"must be at most {MAX_SIZE:g} m, got {value:g}"
+    return None
+
+
+def _check_limit(field: str, value: float, source: str, where: str) -> None:
+    problem = limit_problem(field, value)
+    if problem is not None:
+        raise input_error(source, where, problem)
+
+
+_EXPONENT_NUMBER = re.compile(r"[-+]?(\d+\.?\d*|\.\d+)[eE][-+]?\d+")
+_PLAIN_KEY = re.compile(r"[A-Za-z_][A-Za-z0-9_-]{0,39}")
+
+
 def _check_keys(raw: dict, allowed: tuple[str, ...], source: str, where: str) -> None:
     for key in raw:
         if key not in allowed:
-            raise input_error(source, f"{where}.{key}" if where else str(key), "unknown key")
+            shown = key if isinstance(key, str) and _PLAIN_KEY.fullmatch(key) else short_repr(key)
+            raise input_error(source, f"{where}.{shown}" if where else shown, "unknown key")
 
 
 def _required_number(raw: dict, key: str, source: str, where: str) -> float:
@@ -267,6 +320,9 @@ def _required_number(raw: dict, key: str, source: str, where: str) -> float:
 
 def _number(value: Any, source: str, where: str) -> float:
     """A finite float from an int or float (bools, strings, None are not numbers)."""
+    if isinstance(value, str) and _EXPONENT_NUMBER.fullmatch(value.strip()):
+        raise input_error(source, where, f"must be a number, got the string {short_repr(value)} "
+                                         "(YAML 1.1 wants a dot and a signed exponent: 1.0e+6)")
     if isinstance(value, bool) or not isinstance(value, int | float):
         raise input_error(source, where, "must be a number")
     try:
@@ -281,9 +337,98 @@ def _number(value: Any, source: str, where: str) -> float:
 def _yaml_error(source: str, exc: yaml.YAMLError) -> Exception:
     mark = getattr(exc, "problem_mark", None)
     problem = getattr(exc, "problem", None) or str(exc)
-    problem = " ".join(str(problem).split())  # keep it on one line
+    problem = _shorten(" ".join(str(problem).split()), YAML_PROBLEM_LIMIT)  # one short line
     where = f"line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""
-    return input_error(source, where, f"invalid YAML: {problem}")
+    if not isinstance(exc, _Refused):
+        problem = f"invalid YAML: {problem}"
+    return input_error(source, where, problem)
+
+
+_REPR = reprlib.Repr()  # Python 3.11's takes no keyword arguments
+_REPR.maxlevel = 2
+_REPR.maxtuple = _REPR.maxlist = _REPR.maxdict = _REPR.maxset = _REPR.maxfrozenset = 3
+_REPR.maxstring = _REPR.maxlong = _REPR.maxother = QUOTE_LIMIT
+
+
+def short_repr(value: Any) -> str:
+    """``repr(value)`` on one line of at most :data:`QUOTE_LIMIT` characters, for messages.
+
+    ``reprlib`` never expands more than a few items of a collection, however large.
+    """
+    return _shorten(_REPR.repr(value), QUOTE_LIMIT)
+
+
+def _shorten(text: str, limit: int) -> str:
+    text = " ".join(text.split())
+    return text if len(text) <= limit else text[: limit - 3] + "..."
+
+
+# --- the YAML loader --------------------------------------------------------------------
+
+
+class _Refused(yaml.MarkedYAMLError):
+    """Valid YAML a world file may not use (an alias, a duplicate key, deep nesting)."""
+
+    def __init__(self, problem: str, mark: yaml.Mark):
+        super().__init__(problem=problem, problem_mark=mark)
+
+
+_MERGE_TAG = "tag:yaml.org,2002:merge"
+
+
+class _WorldLoader(yaml.SafeLoader):
+    """``yaml.SafeLoader`` for world files.
+
+    It refuses anchors and aliases as soon as it meets one (before anything is
+    expanded: a "billion laughs" costs nothing), duplicate keys, and nesting deeper
+    than :data:`MAX_DEPTH` (which would overflow the recursive composer). A scalar
+    its constructor cannot read (``2001-13-45``, ``!!int x``, a 5000-digit integer)
+    is a ``yaml.YAMLError`` at its line instead of a ``ValueError``.
+    """
+
+    def __init__(self, stream: str):
+        super().__init__(stream)
+        self._depth = 0
+
+    def compose_node(self, parent, index):
+        event = self.peek_event()
+        if isinstance(event, yaml.AliasEvent) or getattr(event, "anchor", None) is not None:
+            raise _Refused("YAML anchors and aliases (&name, *name) are not allowed in world "
+                           "files", event.start_mark)
+        if self._depth >= MAX_DEPTH:
+            raise _Refused(f"nested more than {MAX_DEPTH} levels deep", event.start_mark)
+        self._depth += 1
+        try:
+            return super().compose_node(parent, index)
+        finally:
+            self._depth -= 1
+
+    def construct_object(self, node, deep=False):
+        try:
+            return super().construct_object(node, deep=deep)
+        except (ValueError, TypeError, KeyError, AttributeError, OverflowError):
+            kind = node.tag.rsplit(":", 1)[-1]
+            value = f" {short_repr(node.value)}" if isinstance(node, yaml.ScalarNode) else ""
+            raise yaml.constructor.ConstructorError(
+                None, None, f"cannot read{value} as {kind}", node.start_mark) from None
+
+    def construct_mapping(self, node, deep=False):
+        if isinstance(node, yaml.MappingNode):
+            seen: dict[Any, yaml.Mark] = {}
+            for key_node, _ in node.value:
+                if key_node.tag == _MERGE_TAG:
+                    continue
+                key = self.construct_object(key_node, deep=True)
+                try:
+                    first = seen.setdefault(key, key_node.start_mark)
+                except TypeError:  # unhashable: SafeConstructor says so
+                    continue
+                if first is not key_node.start_mark:
+                    raise _Refused(
+                        f"duplicate key {short_repr(key)} (first on line {first.line + 1})",
+                        key_node.start_mark,
+                    )
+        return super().construct_mapping(node, deep=deep)
 
 
 def _describe(value: Any) -> str:

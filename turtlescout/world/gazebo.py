@@ -15,6 +15,9 @@ COLLADA), else skipped; either way with a one-line warning naming the model.
 
 Errors (malformed XML, a missing include, a non-numeric pose) are one-line
 :class:`~turtlescout.errors.InputError` naming the file, the line and the element.
+Each obstacle and the start pose must keep the limits of world files
+(:func:`turtlescout.world.files.limit_problem`: centres within 50 m of the origin,
+sizes and heights at most 50 m), checked after scaling and pose composition.
 """
 
 from __future__ import annotations
@@ -31,7 +34,7 @@ import numpy as np
 
 from turtlescout.errors import InputError
 from turtlescout.turtlebot2 import BASE_Z_MIN, ROBOT_HEIGHT
-from turtlescout.world.files import check_start_clear
+from turtlescout.world.files import check_start_clear, limit_problem, short_repr
 from turtlescout.world.model import Obstacle, Pose2D, World
 
 SDF_VERSIONS = ("1.4", "1.5", "1.6", "1.7")
@@ -161,7 +164,7 @@ class _Reader:
         except ValueError:
             values = []
         if len(values) != n or not all(math.isfinite(v) for v in values):
-            raise self.fail(el, f"expected {n} numbers, got {el.text!r}", source)
+            raise self.fail(el, f"expected {n} numbers, got {short_repr(el.text)}", source)
         return values
 
     def number(self, parent: Element, tag: str, source: str | None = None,
@@ -241,6 +244,18 @@ def parse_gazebo_world(text: str, source: str, model_path: Sequence[str | Path] 
     dirs = [Path(p) for p in model_path]
     dirs += [Path(p) for p in os.environ.get("GAZEBO_MODEL_PATH", "").split(os.pathsep) if p]
     reader = _Reader(source, dirs, warn)
+    # Huge (finite) numbers may overflow to inf or NaN on the way: the limits checked on
+    # every obstacle and the start say so in one line, without numpy's warnings.
+    with np.errstate(over="ignore", invalid="ignore"):
+        try:
+            return _parse_world(reader, text, source, start, warn)
+        except RecursionError:  # models nested thousands deep, or including themselves
+            raise InputError(f"{source}: models nested or included too deep (a model that "
+                             f"includes itself?)") from None
+
+
+def _parse_world(reader: _Reader, text: str, source: str, start: Pose2D | None,
+                 warn: Warn) -> World:
     root = parse_xml(text, source)
     if root.tag != "sdf":
         raise reader.fail(root, "expected an <sdf> file with a <world>")
@@ -252,21 +267,21 @@ def parse_gazebo_world(text: str, source: str, model_path: Sequence[str | Path] 
         raise reader.fail(root, "no <world> in the file")
     states = _read_state(reader, world_el)
     obstacles: list[Obstacle] = []
-    robots: list[tuple[str, Pose2D]] = []
+    robots: list[tuple[str, Pose2D, Element]] = []
     for model, model_source, placed in _world_models(reader, world_el):
         name = model.attrib.get("name", "")
         state = states.get(name)
         pose = state.pose if state is not None and state.pose is not None else placed
         scale = state.scale if state is not None else np.ones(3)
         if _is_robot(model):
-            robots.append((name, Pose2D(float(pose.t[0]), float(pose.t[1]), pose.yaw)))
+            robots.append((name, Pose2D(float(pose.t[0]), float(pose.t[1]), pose.yaw), model))
             continue
         obstacles += _model_obstacles(reader, model, model_source, pose, scale, name)
     if not obstacles:  # a world file lists at least one, so `arena import` could not write it
         raise reader.fail(world_el, "no obstacles: no <collision> box, cylinder, sphere or "
                                     "readable mesh outside the robot")
     if len(robots) > 1:
-        warn(f"{source}: {len(robots)} robot models ({', '.join(n for n, _ in robots)}); "
+        warn(f"{source}: {len(robots)} robot models ({', '.join(r[0] for r in robots)}); "
              f"the first starts")
     if start is not None:
         start_from, the_start = "given", start
@@ -276,6 +291,14 @@ def parse_gazebo_world(text: str, source: str, model_path: Sequence[str | Path] 
         start_from, the_start = "default", DEFAULT_START
         warn(f"{source}: no robot model in the world: it starts at (0, 0, 0) as "
              f"turtlebot_world.launch spawns it (give another with --start x,y,yaw_deg)")
+    for key in ("x", "y"):
+        problem = limit_problem(key, getattr(the_start, key))
+        if problem is None:
+            continue
+        if start_from == "robot":
+            name, _, model_el = robots[0]
+            raise reader.fail(model_el, f"robot {short_repr(name)}: start.{key}: {problem}")
+        raise InputError(f"{source}: start.{key} (given): {problem}")
     check_start_clear(the_start, tuple(obstacles), source)
     name = world_el.attrib.get("name", "")
     if name in ("", "default"):  # what Gazebo calls every world: the file says more
@@ -399,6 +422,7 @@ def _model_obstacles(reader: _Reader, model: Element, source: str, pose: Transfo
             placed = link_pose @ reader.pose(collision, source)
             ob = _geometry_obstacle(reader, geometry, placed, scale, name, source)
             if ob is not None:
+                _check_limits(reader, ob, geometry.children[0], source)
                 parts.append((where, ob))
     if len(parts) == 1:
         obstacles.append(replace(parts[0][1], name=name))
@@ -445,6 +469,15 @@ def _geometry_obstacle(reader: _Reader, geometry: Element, placed: Transform, sc
     reader.warn(f"{source}: line {shape.line}: model {name}: <{shape.tag}> geometry is not "
                 f"modelled; skipped")
     return None
+
+
+def _check_limits(reader: _Reader, ob: Obstacle, el: Element, source: str) -> None:
+    """The limits of world files, on the obstacle the geometry ``el`` became."""
+    sizes = ("radius",) if ob.shape == "cylinder" else ("size_x", "size_y")
+    for key in ("x", "y", *sizes, "height"):
+        problem = limit_problem(key, getattr(ob, key))
+        if problem is not None:
+            raise reader.fail(el, f"model {short_repr(ob.name)}: {key}: {problem}", source)
 
 
 def _child(reader: _Reader, el: Element, tag: str, source: str) -> Element:

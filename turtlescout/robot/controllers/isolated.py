@@ -1,0 +1,230 @@
+"""A controller in its own process: it sees the observations it is sent, and nothing else.
+
+A user's controller (``module:Class``) is untrusted: in the contest's process it could
+reach the simulator through the garbage collector or the stack frames and move the
+robot. :class:`IsolatedController` runs it in a child process instead. The parent
+sends each :class:`~turtlescout.msgs.Observation` (the map only when it changed); the
+child answers with the command as plain numbers, never a pickle, so that nothing it
+sends can run code in the parent.
+
+A controller that raises, exits, returns a bad command, or takes longer than
+:data:`STEP_TIMEOUT_S` for one step becomes a :class:`ControllerFailed` in the
+parent. Ctrl-C is the parent's: the child ignores SIGINT.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import math
+import numbers
+import os
+import signal
+import socket
+import struct
+import subprocess
+import sys
+import threading
+import time
+from multiprocessing.connection import Connection
+
+from turtlescout.errors import InputError
+from turtlescout.msgs import Observation, Twist
+from turtlescout.robot.controllers.base import ControllerInfo
+
+STEP_TIMEOUT_S = 30.0  # wall seconds for one reset() or step()
+START_TIMEOUT_S = 60.0  # wall seconds to import the module and build the controller
+MAX_TEXT = 4000  # characters of an error message or traceback kept from the child
+_OK = struct.Struct("<Bdd?d")  # kind, linear, angular, has explored_at_s, explored_at_s
+_KIND_OK, _KIND_ERROR = 0, 1
+
+
+class ControllerFailed(Exception):
+    """The isolated controller raised, exited, hung or answered nonsense."""
+
+    def __init__(self, message: str, traceback: str | None = None):
+        super().__init__(message)
+        self.traceback = traceback
+
+
+class IsolatedController:
+    """Runs the controller ``module:Class`` in a child process.
+
+    It has the controller contract (``reset``, ``step``) plus ``status`` (what the
+    child's controller says it is doing), ``explored_at_s`` and :meth:`close`.
+    """
+
+    def __init__(self, target: str, step_timeout_s: float = STEP_TIMEOUT_S):
+        self.target = target
+        self.step_timeout_s = step_timeout_s
+        self.status: str | None = None
+        self.explored_at_s: float | None = None
+        ours, theirs = socket.socketpair()
+        # A plain child process (not multiprocessing's): bench workers are daemons, and
+        # daemons may not have children. It gets this process's import path.
+        env = dict(os.environ, PYTHONPATH=os.pathsep.join(
+            [p for p in sys.path if p] + [os.environ.get("PYTHONPATH", "")]))
+        self._process = subprocess.Popen(
+            [sys.executable, "-c", "from turtlescout.robot.controllers.isolated import main; "
+             "main()", str(theirs.fileno()), target],
+            pass_fds=[theirs.fileno()], env=env, stdin=subprocess.DEVNULL)
+        theirs.close()
+        self._conn = Connection(ours.detach())
+        self._sent_map = None
+        self._call("start", None, START_TIMEOUT_S)
+
+    def reset(self, info: ControllerInfo) -> None:
+        self._call("reset", info, self.step_timeout_s)
+
+    def step(self, obs: Observation) -> Twist:
+        if obs.map is self._sent_map:  # unchanged: the child keeps the last one it got
+            obs = Observation(obs.time, obs.scan, obs.bumpers, obs.odom, None, obs.pose)
+            send = ("step-same-map", obs)
+        else:
+            self._sent_map = obs.map
+            send = ("step", obs)
+        return self._call(*send, self.step_timeout_s)
+
+    def close(self) -> None:
+        """Stop the child process (at once if it does not stop by itself)."""
+        with contextlib.suppress(OSError, ValueError):
+            self._conn.send(("stop", None))
+        try:
+            self._process.wait(1.0)
+        except subprocess.TimeoutExpired:
+            self._process.kill()
+            self._process.wait(1.0)
+        self._conn.close()
+
+    def __del__(self):
+        process = getattr(self, "_process", None)
+        if process is not None and process.poll() is None:
+            process.kill()
+
+    def _call(self, kind: str, payload, timeout: float) -> Twist:
+        try:
+            self._conn.send((kind, payload))
+        except (OSError, ValueError):
+            raise ControllerFailed(self._gone()) from None
+        if not self._conn.poll(timeout):
+            self._process.kill()
+            raise ControllerFailed(f"{_NAMES.get(kind, kind)} took longer than {timeout:g} s")
+        try:
+            reply = self._conn.recv_bytes(_OK.size + 3 * MAX_TEXT * 4 + 16)
+        except (EOFError, OSError):
+            raise ControllerFailed(self._gone()) from None
+        return self._decode(reply)
+
+    def _decode(self, reply: bytes) -> Twist:
+        if len(reply) < _OK.size:
+            raise ControllerFailed("the controller process answered nonsense")
+        kind, linear, angular, has_explored, explored = _OK.unpack_from(reply)
+        text = reply[_OK.size:].decode("utf-8", "replace")
+        if kind == _KIND_ERROR:
+            message, _, trace = text.partition("\0")
+            raise ControllerFailed(message[:MAX_TEXT], trace[:MAX_TEXT] or None)
+        if kind != _KIND_OK:
+            raise ControllerFailed("the controller process answered nonsense")
+        self.status = text[:MAX_TEXT] or None
+        self.explored_at_s = explored if has_explored and math.isfinite(explored) else None
+        return Twist(linear, angular)
+
+    def _gone(self) -> str:
+        try:
+            code = self._process.wait(2.0)
+        except subprocess.TimeoutExpired:
+            self._process.kill()
+            code = None
+        return f"the controller process exited (exit code {code})"
+
+
+_NAMES = {"start": "loading the controller", "reset": "reset()", "step": "step()",
+          "step-same-map": "step()"}
+
+
+def main() -> None:
+    """The child process: ``python -c ... FD module:Class``."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is for the contest to handle
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)  # a bench worker's "ignore" is not ours
+    threading.Thread(target=_exit_with_parent, args=(os.getppid(),), daemon=True).start()
+    _serve(sys.argv[2], Connection(int(sys.argv[1])))
+
+
+def _exit_with_parent(parent: int) -> None:
+    """End this process when the contest's is gone (even if the controller hangs)."""
+    while os.getppid() == parent:
+        time.sleep(0.5)
+    os._exit(1)
+
+
+def _serve(target: str, conn: Connection) -> None:
+    """Build the controller, then answer each request until told to stop."""
+    import traceback
+
+    from turtlescout.robot.controllers.base import load_controller
+
+    controller = None
+    last_map = None
+    while True:
+        try:
+            kind, payload = conn.recv()
+        except (EOFError, OSError):
+            return
+        if kind == "stop":
+            return
+        try:
+            if kind == "start":
+                controller = load_controller(target)
+                reply = _ok(Twist(), controller)
+            elif kind == "reset":
+                controller.reset(payload)
+                reply = _ok(Twist(), controller)
+            else:
+                obs = payload
+                if kind == "step":
+                    last_map = obs.map
+                else:
+                    obs = Observation(obs.time, obs.scan, obs.bumpers, obs.odom, last_map,
+                                      obs.pose)
+                reply = _ok(_numbers(controller.step(obs)), controller)
+        except BaseException as exc:  # anything the controller does is reported
+            if isinstance(exc, _BadCommand):
+                message = str(exc)
+            elif isinstance(exc, SystemExit):
+                message = f"{_NAMES.get(kind, kind)} called sys.exit({exc.code!r})"
+            else:
+                message = f"{_NAMES.get(kind, kind)} raised {type(exc).__name__}: {exc}"
+            if kind == "start" and isinstance(exc, InputError):
+                message = str(exc)  # a bad module or class name: the user's input
+            trace = traceback.format_exc()
+            reply = (_OK.pack(_KIND_ERROR, 0.0, 0.0, False, 0.0)
+                     + f"{message[:MAX_TEXT]}\0{trace[-MAX_TEXT:]}".encode())
+        try:
+            conn.send_bytes(reply)
+        except OSError:  # the contest is gone
+            return
+
+
+class _BadCommand(Exception):
+    """step() returned something that is not a finite Twist."""
+
+
+def _numbers(cmd) -> Twist:
+    """``cmd`` as a Twist of two finite floats (what goes back to the parent)."""
+    if not isinstance(cmd, Twist):
+        raise _BadCommand(f"step() returned {type(cmd).__name__}, expected Twist")
+    fields = (cmd.linear_x, cmd.angular_z)
+    if not all(isinstance(v, numbers.Real) and not isinstance(v, bool) for v in fields):
+        raise _BadCommand(f"step() returned a Twist with non-numeric fields {cmd}")
+    linear, angular = float(cmd.linear_x), float(cmd.angular_z)
+    if not (math.isfinite(linear) and math.isfinite(angular)):
+        raise _BadCommand(f"step() returned a non-finite command {cmd}")
+    return Twist(linear, angular)
+
+
+def _ok(cmd: Twist, controller) -> bytes:
+    explored = getattr(controller, "explored_at_s", None)
+    has = isinstance(explored, int | float) and math.isfinite(explored)
+    status = getattr(controller, "status", None) or getattr(controller, "state", None)
+    text = "" if status is None else str(getattr(status, "value", status))
+    return _OK.pack(_KIND_OK, cmd.linear_x, cmd.angular_z, has,
+                    float(explored) if has else 0.0) + text[:MAX_TEXT].encode()
