@@ -11,6 +11,7 @@ import subprocess
 import sys
 import threading
 from base64 import b64decode
+from pathlib import Path
 from types import SimpleNamespace
 
 import pytest
@@ -61,6 +62,35 @@ def explore(world, seconds):
     rec = Recorder()
     record = play(world, controller, time_limit_s=seconds, observers=[rec]).record
     return record, rec.frames, controller
+
+
+TESTS = Path(__file__).parent
+RUN_OUTPUTS = ("metrics.json", "map.pgm", "map.yaml", "trajectory.csv", "report.png",
+               "report.html")
+
+
+@pytest.fixture
+def sample_controllers(monkeypatch):
+    """``sample_controllers:Class`` importable, here and in the controllers' processes."""
+    monkeypatch.syspath_prepend(str(TESTS))
+
+
+def outputs_parse(out) -> dict:
+    """Check that every file of the run folder ``out`` exists and parses; its metrics."""
+    import numpy as np
+
+    for name in RUN_OUTPUTS:
+        assert (out / name).stat().st_size > 0, name
+    rows = np.loadtxt(out / "trajectory.csv", delimiter=",", skiprows=1, ndmin=2)
+    assert rows.shape[1] >= 12
+    assert (out / "report.html").read_text().rstrip().endswith("</html>")
+    return json.loads((out / "metrics.json").read_text())
+
+
+@pytest.fixture
+def outputs():
+    """``outputs(folder)``: every output of a run folder exists and parses; its metrics."""
+    return outputs_parse
 
 
 @pytest.fixture

@@ -15,7 +15,6 @@ from turtlescout.cli import main
 from turtlescout.outputs.mapfiles import read_ros_map
 
 TESTS = Path(__file__).parent
-OUTPUTS = ("metrics.json", "map.pgm", "map.yaml", "trajectory.csv", "report.png")
 METRIC_KEYS = {
     "status", "world", "controller", "mapper", "seed", "sim_time_s", "wall_time_s",
     "realtime_factor", "coverage", "explorable_m2", "coverage_curve", "t90_s", "t95_s",
@@ -24,25 +23,18 @@ METRIC_KEYS = {
 }
 
 
-@pytest.fixture
-def sample_controllers(monkeypatch):
-    monkeypatch.syspath_prepend(str(TESTS))
-
-
-def assert_all_outputs(out: Path) -> dict:
-    for name in OUTPUTS:
-        assert (out / name).stat().st_size > 0, name
-    metrics = json.loads((out / "metrics.json").read_text())
+def assert_all_outputs(outputs, out: Path) -> dict:
+    metrics = outputs(out)
     assert metrics.keys() >= METRIC_KEYS
     return metrics
 
 
-def test_run_writes_every_output_and_json_last_line(tmp_path, capsys):
+def test_run_writes_every_output_and_json_last_line(tmp_path, capsys, outputs):
     out = tmp_path / "run"
     code = main(["run", "--arena-seed", "3", "--time-limit", "20", "--out", str(out),
                  "--json", "--quiet"])
     assert code == 0
-    metrics = assert_all_outputs(out)
+    metrics = assert_all_outputs(outputs, out)
     stdout_lines = capsys.readouterr().out.strip().splitlines()
     assert json.loads(stdout_lines[-1]) == metrics
     assert "report:" in stdout_lines[-2]
@@ -77,12 +69,12 @@ def test_same_seed_same_run(tmp_path):
 
 @pytest.mark.parametrize("controller", ["RaisesAfterTwoSeconds", "ReturnsNaN"])
 def test_faulty_controller_still_yields_all_outputs(tmp_path, capsys, sample_controllers,
-                                                     controller):
+                                                     controller, outputs):
     out = tmp_path / "run"
     code = main(["run", "--arena-seed", "1", "--time-limit", "30", "--out", str(out),
                  "--controller", f"sample_controllers:{controller}", "--quiet"])
     assert code == 2
-    metrics = assert_all_outputs(out)
+    metrics = assert_all_outputs(outputs, out)
     assert metrics["status"] == "controller-error"
     assert 1.0 < metrics["sim_time_s"] < 3.0
     assert (out / "traceback.txt").read_text().strip()
@@ -161,7 +153,7 @@ def test_bad_input_prints_no_traceback(tmp_path):
     assert err.strip() == f"turtlescout: error: {bad}: start.y: missing"
 
 
-def test_ctrl_c_ends_cleanly_with_all_outputs(tmp_path):
+def test_ctrl_c_ends_cleanly_with_all_outputs(tmp_path, outputs):
     out = tmp_path / "run"
     proc = _cli("run", "--arena-seed", "2", "--out", str(out), "--json")
     deadline = time.monotonic() + 120
@@ -174,7 +166,7 @@ def test_ctrl_c_ends_cleanly_with_all_outputs(tmp_path):
     stdout, stderr = proc.communicate(timeout=120)
     assert proc.returncode == 130, stderr
     assert "Traceback" not in stderr
-    metrics = assert_all_outputs(out)
+    metrics = assert_all_outputs(outputs, out)
     assert metrics["status"] == "interrupted"
     assert 0.0 < metrics["sim_time_s"] < 900.0
     assert json.loads(stdout.strip().splitlines()[-1])["status"] == "interrupted"

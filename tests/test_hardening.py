@@ -4,7 +4,6 @@ Each test is written as the reproduction it guards against, and checks the statu
 the exit code, the one-line message and that every output exists and parses.
 """
 
-import json
 import os
 import signal
 import subprocess
@@ -24,22 +23,6 @@ from turtlescout.robot.controllers.isolated import ControllerFailed, IsolatedCon
 from turtlescout.world.model import Obstacle, Pose2D, World
 
 TESTS = Path(__file__).parent
-OUTPUTS = ("metrics.json", "map.pgm", "map.yaml", "trajectory.csv", "report.png", "report.html")
-
-
-@pytest.fixture
-def hostile(monkeypatch):
-    """``sample_controllers`` importable, here and in the controllers' own processes."""
-    monkeypatch.syspath_prepend(str(TESTS))
-
-
-def outputs_parse(out: Path) -> dict:
-    for name in OUTPUTS:
-        assert (out / name).stat().st_size > 0, name
-    rows = np.loadtxt(out / "trajectory.csv", delimiter=",", skiprows=1, ndmin=2)
-    assert rows.shape[1] >= 12
-    assert (out / "report.html").read_text().rstrip().endswith("</html>")
-    return json.loads((out / "metrics.json").read_text())
 
 
 def run_cli(argv, capsys) -> tuple[int, list[str]]:
@@ -50,26 +33,27 @@ def run_cli(argv, capsys) -> tuple[int, list[str]]:
 # -- 1. a controller can cheat -------------------------------------------------------------
 
 
-def test_a_user_controller_cannot_reach_the_simulator(tmp_path, capsys, hostile):
+def test_a_user_controller_cannot_reach_the_simulator(tmp_path, capsys, sample_controllers,
+                                                      outputs):
     out = tmp_path / "run"
     code, err = run_cli(["run", "--controller", "sample_controllers:Teleport", "--arena-seed",
                          "2", "--time-limit", "15", "--mapper", "odometry", "--quiet",
                          "--out", str(out)], capsys)
     assert code == 0 and err == []
-    metrics = outputs_parse(out)
+    metrics = outputs(out)
     assert metrics["status"] == "completed"
     traj = np.loadtxt(out / "trajectory.csv", delimiter=",", skiprows=1)
     steps = np.hypot(np.diff(traj[:, 1]), np.diff(traj[:, 2]))
     assert steps.max() < 0.05  # it found no simulator to write in its own process
 
 
-def test_the_referee_catches_a_teleport_on_its_own(tmp_path):
+def test_the_referee_catches_a_teleport_on_its_own(tmp_path, outputs):
     from sample_controllers import Teleport  # in this process, as trusted code would run
 
     result = play(2, Teleport(), "odometry", time_limit_s=15, out=tmp_path)
     assert result.status is RunStatus.TAMPERED
     assert "jumped 1.0" in result.error and "at t = 1.0" in result.error
-    assert outputs_parse(tmp_path)["status"] == "tampered"
+    assert outputs(tmp_path)["status"] == "tampered"
 
 
 def test_tampering_through_a_wall_is_caught():
@@ -112,7 +96,8 @@ def test_honest_fast_driving_is_not_tampering():
     assert result.metrics["speed_violation_s"] > 0 and result.metrics["visible_collisions"] > 0
 
 
-def test_what_a_controller_is_given_is_read_only_and_recorded_unchanged(tmp_path, hostile):
+def test_what_a_controller_is_given_is_read_only_and_recorded_unchanged(tmp_path,
+                                                                       sample_controllers):
     from sample_controllers import WritesScan
 
     bot = WritesScan()
@@ -137,14 +122,14 @@ def test_what_a_controller_is_given_is_read_only_and_recorded_unchanged(tmp_path
     ("StrTwist", "step() returned a Twist with non-numeric fields"),
     ("ArrayTwist", "step() returned a Twist with non-numeric fields"),
 ])
-def test_a_controller_that_exits_or_misbehaves_is_a_controller_error(name, message, tmp_path,
-                                                                     capsys, hostile):
+def test_a_controller_that_exits_or_misbehaves_is_a_controller_error(
+        name, message, tmp_path, capsys, sample_controllers, outputs):
     out = tmp_path / "run"
     code, err = run_cli(["run", "--controller", f"sample_controllers:{name}", "--arena-seed",
                          "1", "--time-limit", "6", "--mapper", "odometry", "--quiet",
                          "--out", str(out)], capsys)
     assert code == 2 and len(err) == 1 and message in err[0], err
-    metrics = outputs_parse(out)
+    metrics = outputs(out)
     assert metrics["status"] == "controller-error" and message in metrics["error"]
     assert (out / "traceback.txt").is_file()
 
@@ -157,7 +142,7 @@ def test_in_process_controllers_get_the_same_verdicts(name):
     assert result.status is RunStatus.CONTROLLER_ERROR
 
 
-def test_a_controller_that_never_answers_times_out(hostile):
+def test_a_controller_that_never_answers_times_out(sample_controllers):
     bot = IsolatedController("sample_controllers:Sleeps", step_timeout_s=1.0)
     bot.reset(ControllerInfo(seed=0, time_limit_s=10.0))
     from turtlescout.msgs import BumperStates, Observation, Odometry
@@ -173,7 +158,7 @@ def _cli(*args):
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
 
-def test_sigterm_is_an_interruption_with_every_output_and_a_closed_mcap(tmp_path):
+def test_sigterm_is_an_interruption_with_every_output_and_a_closed_mcap(tmp_path, outputs):
     out, record = tmp_path / "run", tmp_path / "run" / "run.mcap"  # --record inside --out
     proc = _cli("run", "--arena-seed", "2", "--out", str(out), "--record", str(record))
     deadline = time.monotonic() + 120
@@ -185,7 +170,7 @@ def test_sigterm_is_an_interruption_with_every_output_and_a_closed_mcap(tmp_path
     _, stderr = proc.communicate(timeout=120)
     assert proc.returncode == 128 + signal.SIGTERM, stderr
     assert "Traceback" not in stderr
-    metrics = outputs_parse(out)
+    metrics = outputs(out)
     assert metrics["status"] == "interrupted" and metrics["error"] == "interrupted by SIGTERM"
     assert 0.0 < metrics["sim_time_s"] < 900.0
     with record.open("rb") as f:
@@ -198,11 +183,11 @@ def test_sigterm_is_an_interruption_with_every_output_and_a_closed_mcap(tmp_path
 
 
 @pytest.mark.parametrize("scan_noise", [0.0, 1e300])
-def test_a_mapper_that_never_takes_a_scan_still_gives_every_output(scan_noise, tmp_path):
+def test_a_mapper_that_never_takes_a_scan_still_gives_every_output(scan_noise, tmp_path, outputs):
     empty = World((Obstacle("cylinder", 9.0, 9.0, 0.5, radius=0.1),), Pose2D(0.0, 0.0, 0.0))
     result = play(empty, "wander", scan_noise_std=scan_noise, time_limit_s=5, out=tmp_path)
     assert result.status is RunStatus.COMPLETED
-    assert outputs_parse(tmp_path)["status"] == "completed"
+    assert outputs(tmp_path)["status"] == "completed"
 
 
 # -- 4. outputs are checked before the contest ---------------------------------------------
@@ -244,3 +229,20 @@ def test_bumps_after_the_time_limit_do_not_count():
                      for t in np.arange(0.0, 2.0, 0.05).round(2)])
     assert [b.time for b in referee.bumps] == [0.5]
     assert referee.summary()["visible_collisions"] == 1
+
+
+@pytest.mark.parametrize("keep_runs", [False, True])
+def test_bench_agrees_on_a_run_whose_mapper_never_took_a_scan(keep_runs, tmp_path, outputs):
+    from turtlescout.bench.jobs import Job, run_job, world_file_arenas
+    from turtlescout.world.files import save_world
+
+    path = tmp_path / "open.yaml"
+    save_world(World((Obstacle("cylinder", 9.0, 9.0, 0.5, radius=0.1),), Pose2D(0, 0, 0),
+                     name="open"), path)
+    (arena,) = world_file_arenas([str(path)])
+    row = run_job(Job(arena, "wander", time_limit_s=5.0),
+                  str(tmp_path / "runs") if keep_runs else None)
+    assert row["status"] == "completed", row.get("error")
+    if keep_runs:
+        (folder,) = (tmp_path / "runs").iterdir()
+        assert outputs(folder)["status"] == "completed"

@@ -153,6 +153,8 @@ def play(
     with StopSignals() as stop:  # Ctrl-C and SIGTERM: stop the run, write it all the same
         try:
             record = run_contest(config, the_controller, the_mapper, watchers, progress, stop)
+        except ControllerFailed as exc:  # the user's module or class could not be loaded
+            raise InputError(str(exc)) from None
         finally:
             close = getattr(the_controller, "close", None)
             if isinstance(the_controller, IsolatedController) and callable(close):
@@ -192,22 +194,26 @@ def resolve_world(world: str | os.PathLike[str] | World | int, family: str | Non
                      f"got {type(world).__name__}")
 
 
-def _controller(spec: Any):
+def _controller(spec: Any, check: bool = False):
     """The controller to play: a user's ``module:Class`` runs in its own process (it
     must not reach the simulator, so its module is never imported here); built-ins,
     classes and instances run in this one."""
     if isinstance(spec, str) and spec not in CONTROLLERS and ":" in spec:
-        try:
-            return IsolatedController(spec)
-        except ControllerFailed as exc:
-            raise InputError(str(exc)) from None
+        controller = IsolatedController(spec)
+        if check:
+            try:
+                controller.wait_started()
+            except ControllerFailed as exc:
+                controller.close()
+                raise InputError(str(exc)) from None
+        return controller
     return load_controller(spec)
 
 
 def check_controller(spec: Any) -> None:
     """Raise :class:`InputError` if ``spec`` names no loadable controller (a user's
     ``module:Class`` is tried in a child process, as it will be played)."""
-    controller = _controller(spec)
+    controller = _controller(spec, check=True)
     if isinstance(controller, IsolatedController):
         controller.close()
 

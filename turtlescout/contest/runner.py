@@ -81,10 +81,11 @@ class Contest:
         self._obs: Observation | None = None
         self._next_coverage = 0.0
         self._bumps_seen = 0
-        self.watchers.on_start(config)
 
     def start(self) -> None:
-        """Reset the controller (raises :class:`ControllerError` if it fails)."""
+        """Tell the observers, and reset the controller (raises :class:`ControllerError`
+        if it fails)."""
+        self.watchers.on_start(self.config)
         info = ControllerInfo(self.config.seed, self.config.time_limit_s, CONTROL_PERIOD_S,
                               self.config.governor)
         governor = make_governor(self.config)
@@ -211,6 +212,9 @@ def run_contest(
     status, error, trace = RunStatus.COMPLETED, None, None
     with stop:
         contest = Contest(config, controller, mapper, observers, progress, stop)
+        wait_started = getattr(controller, "wait_started", None)
+        if callable(wait_started):  # a controller in its own process, loading meanwhile
+            wait_started()
         try:
             contest.start()
             while not contest.time_up:

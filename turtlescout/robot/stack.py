@@ -8,12 +8,15 @@ an agent that picks its own commands (the Gymnasium environment) skips ``decide`
 
 from __future__ import annotations
 
-import math
-import numbers
 from dataclasses import dataclass
 
 from turtlescout.msgs import BumperStates, LaserScan, Observation, Odometry, Twist
-from turtlescout.robot.controllers.base import Controller, ControllerInfo
+from turtlescout.robot.controllers.base import (
+    BadCommand,
+    Controller,
+    ControllerInfo,
+    checked_command,
+)
 from turtlescout.robot.controllers.isolated import ControllerFailed
 from turtlescout.robot.mapping.base import Mapper
 from turtlescout.robot.safety.governor import GovernorConfig, SpeedGovernor
@@ -104,12 +107,8 @@ class RobotStack:
 
 
 def check_command(cmd) -> Twist:
-    """``cmd`` if it is a finite :class:`Twist`, else :class:`ControllerError`."""
-    if not isinstance(cmd, Twist):
-        raise ControllerError(f"step() returned {type(cmd).__name__}, expected Twist")
-    fields = (cmd.linear_x, cmd.angular_z)
-    if not all(isinstance(v, numbers.Real) and not isinstance(v, bool) for v in fields):
-        raise ControllerError(f"step() returned a Twist with non-numeric fields {cmd}")
-    if not (math.isfinite(cmd.linear_x) and math.isfinite(cmd.angular_z)):
-        raise ControllerError(f"step() returned a non-finite command {cmd}")
-    return Twist(float(cmd.linear_x), float(cmd.angular_z))
+    """``cmd`` as a Twist of two finite floats, else :class:`ControllerError`."""
+    try:
+        return checked_command(cmd)
+    except BadCommand as exc:
+        raise ControllerError(str(exc)) from None

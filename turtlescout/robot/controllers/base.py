@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+import numbers
 from dataclasses import dataclass
 from typing import Protocol, runtime_checkable
 
@@ -66,3 +68,19 @@ def load_controller(spec) -> Controller:
         raise InputError(f"controller {type(spec).__qualname__} must define reset(info) "
                          "and step(obs)")
     return spec
+
+
+class BadCommand(ValueError):
+    """``step()`` returned something that is not a Twist of two finite numbers."""
+
+
+def checked_command(cmd) -> Twist:
+    """``cmd`` as a :class:`Twist` of two finite floats, else :class:`BadCommand`."""
+    if not isinstance(cmd, Twist):
+        raise BadCommand(f"step() returned {type(cmd).__name__}, expected Twist")
+    fields = (cmd.linear_x, cmd.angular_z)
+    if not all(isinstance(v, numbers.Real) and not isinstance(v, bool) for v in fields):
+        raise BadCommand(f"step() returned a Twist with non-numeric fields {cmd}")
+    if not (math.isfinite(cmd.linear_x) and math.isfinite(cmd.angular_z)):
+        raise BadCommand(f"step() returned a non-finite command {cmd}")
+    return Twist(float(cmd.linear_x), float(cmd.angular_z))

@@ -15,8 +15,8 @@ parent. Ctrl-C is the parent's: the child ignores SIGINT.
 from __future__ import annotations
 
 import contextlib
+import gc
 import math
-import numbers
 import os
 import signal
 import socket
@@ -29,10 +29,14 @@ from multiprocessing.connection import Connection
 
 from turtlescout.errors import InputError
 from turtlescout.msgs import Observation, Twist
-from turtlescout.robot.controllers.base import ControllerInfo
+from turtlescout.robot.controllers.base import BadCommand, ControllerInfo, checked_command
 
 STEP_TIMEOUT_S = 30.0  # wall seconds for one reset() or step()
 START_TIMEOUT_S = 60.0  # wall seconds to import the module and build the controller
+# A fresh process gives numpy's big temporaries back to the system at every free and
+# page-faults them in again: keep them (glibc), as a long-running contest does.
+CHILD_MALLOC = {"MALLOC_MMAP_THRESHOLD_": str(64 << 20), "MALLOC_TRIM_THRESHOLD_": str(256 << 20)}
+SPIN_S = 0.0005  # wall seconds to poll for a reply before sleeping on it
 MAX_TEXT = 4000  # characters of an error message or traceback kept from the child
 _OK = struct.Struct("<Bdd?d")  # kind, linear, angular, has explored_at_s, explored_at_s
 _KIND_OK, _KIND_ERROR = 0, 1
@@ -63,6 +67,7 @@ class IsolatedController:
         # daemons may not have children. It gets this process's import path.
         env = dict(os.environ, PYTHONPATH=os.pathsep.join(
             [p for p in sys.path if p] + [os.environ.get("PYTHONPATH", "")]))
+        env.update(CHILD_MALLOC)
         self._process = subprocess.Popen(
             [sys.executable, "-c", "from turtlescout.robot.controllers.isolated import main; "
              "main()", str(theirs.fileno()), target],
@@ -70,9 +75,17 @@ class IsolatedController:
         theirs.close()
         self._conn = Connection(ours.detach())
         self._sent_map = None
-        self._call("start", None, START_TIMEOUT_S)
+        self._send("start", None)  # its answer is read later: the child loads meanwhile
+        self._started = False
+
+    def wait_started(self) -> None:
+        """Wait until the child has built the controller (:class:`ControllerFailed` if not)."""
+        if not self._started:
+            self._receive("start", START_TIMEOUT_S)
+            self._started = True
 
     def reset(self, info: ControllerInfo) -> None:
+        self.wait_started()
         self._call("reset", info, self.step_timeout_s)
 
     def step(self, obs: Observation) -> Twist:
@@ -101,11 +114,17 @@ class IsolatedController:
             process.kill()
 
     def _call(self, kind: str, payload, timeout: float) -> Twist:
+        self._send(kind, payload)
+        return self._receive(kind, timeout)
+
+    def _send(self, kind: str, payload) -> None:
         try:
             self._conn.send((kind, payload))
         except (OSError, ValueError):
             raise ControllerFailed(self._gone()) from None
-        if not self._conn.poll(timeout):
+
+    def _receive(self, kind: str, timeout: float) -> Twist:
+        if not self._reply_ready(timeout):
             self._process.kill()
             raise ControllerFailed(f"{_NAMES.get(kind, kind)} took longer than {timeout:g} s")
         try:
@@ -113,6 +132,16 @@ class IsolatedController:
         except (EOFError, OSError):
             raise ControllerFailed(self._gone()) from None
         return self._decode(reply)
+
+    def _reply_ready(self, timeout: float) -> bool:
+        """Wait for the child's reply: most steps answer within half a millisecond, so
+        poll (yielding the core) that long before sleeping, which costs a wake-up."""
+        deadline = time.perf_counter() + SPIN_S
+        while time.perf_counter() < deadline:
+            if self._conn.poll(0):
+                return True
+            os.sched_yield()
+        return self._conn.poll(timeout)
 
     def _decode(self, reply: bytes) -> Twist:
         if len(reply) < _OK.size:
@@ -164,6 +193,7 @@ def _serve(target: str, conn: Connection) -> None:
 
     controller = None
     last_map = None
+    gc.set_threshold(20000, 20, 20)  # each message makes a few objects: collect less often
     while True:
         try:
             kind, payload = conn.recv()
@@ -185,9 +215,9 @@ def _serve(target: str, conn: Connection) -> None:
                 else:
                     obs = Observation(obs.time, obs.scan, obs.bumpers, obs.odom, last_map,
                                       obs.pose)
-                reply = _ok(_numbers(controller.step(obs)), controller)
+                reply = _ok(checked_command(controller.step(obs)), controller)
         except BaseException as exc:  # anything the controller does is reported
-            if isinstance(exc, _BadCommand):
+            if isinstance(exc, BadCommand):
                 message = str(exc)
             elif isinstance(exc, SystemExit):
                 message = f"{_NAMES.get(kind, kind)} called sys.exit({exc.code!r})"
@@ -202,23 +232,6 @@ def _serve(target: str, conn: Connection) -> None:
             conn.send_bytes(reply)
         except OSError:  # the contest is gone
             return
-
-
-class _BadCommand(Exception):
-    """step() returned something that is not a finite Twist."""
-
-
-def _numbers(cmd) -> Twist:
-    """``cmd`` as a Twist of two finite floats (what goes back to the parent)."""
-    if not isinstance(cmd, Twist):
-        raise _BadCommand(f"step() returned {type(cmd).__name__}, expected Twist")
-    fields = (cmd.linear_x, cmd.angular_z)
-    if not all(isinstance(v, numbers.Real) and not isinstance(v, bool) for v in fields):
-        raise _BadCommand(f"step() returned a Twist with non-numeric fields {cmd}")
-    linear, angular = float(cmd.linear_x), float(cmd.angular_z)
-    if not (math.isfinite(linear) and math.isfinite(angular)):
-        raise _BadCommand(f"step() returned a non-finite command {cmd}")
-    return Twist(linear, angular)
 
 
 def _ok(cmd: Twist, controller) -> bytes:
