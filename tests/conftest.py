@@ -87,6 +87,30 @@ def outputs_parse(out) -> dict:
     return json.loads((out / "metrics.json").read_text())
 
 
+def interrupt_run(*args: str, sig: int = signal.SIGINT, settle_s: float = 0.5):
+    """Start ``turtlescout ARGS`` (``sample_controllers`` importable), wait until the
+    contest runs (the progress bar shows coverage), send ``sig``; (rc, stdout, stderr)."""
+    import time
+
+    env = {**os.environ, "PYTHONPATH": str(TESTS)}
+    proc = subprocess.Popen([sys.executable, "-m", "turtlescout.cli", *args], env=env,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    deadline = time.monotonic() + 120
+    buf = ""
+    while time.monotonic() < deadline and "coverage" not in buf and proc.poll() is None:
+        buf += proc.stderr.read(1)
+    time.sleep(settle_s)
+    proc.send_signal(sig)
+    stdout, stderr = proc.communicate(timeout=120)
+    return proc.returncode, stdout, buf + stderr
+
+
+@pytest.fixture
+def interrupted():
+    """``interrupted(*args, sig=..., settle_s=...)``: see :func:`interrupt_run`."""
+    return interrupt_run
+
+
 @pytest.fixture
 def outputs():
     """``outputs(folder)``: every output of a run folder exists and parses; its metrics."""

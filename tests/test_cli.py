@@ -3,10 +3,8 @@
 import itertools
 import json
 import os
-import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import pytest
@@ -153,18 +151,10 @@ def test_bad_input_prints_no_traceback(tmp_path):
     assert err.strip() == f"turtlescout: error: {bad}: start.y: missing"
 
 
-def test_ctrl_c_ends_cleanly_with_all_outputs(tmp_path, outputs):
+def test_ctrl_c_ends_cleanly_with_all_outputs(tmp_path, outputs, interrupted):
     out = tmp_path / "run"
-    proc = _cli("run", "--arena-seed", "2", "--out", str(out), "--json")
-    deadline = time.monotonic() + 120
-    # wait until the contest is running (the progress bar has drawn sim seconds)
-    buf = ""
-    while time.monotonic() < deadline and "coverage" not in buf:
-        buf += proc.stderr.read(1)
-    time.sleep(0.5)
-    proc.send_signal(signal.SIGINT)
-    stdout, stderr = proc.communicate(timeout=120)
-    assert proc.returncode == 130, stderr
+    code, stdout, stderr = interrupted("run", "--arena-seed", "2", "--out", str(out), "--json")
+    assert code == 130, stderr
     assert "Traceback" not in stderr
     metrics = assert_all_outputs(outputs, out)
     assert metrics["status"] == "interrupted"

@@ -6,8 +6,6 @@ the exit code, the one-line message and that every output exists and parses.
 
 import os
 import signal
-import subprocess
-import sys
 import time
 from pathlib import Path
 
@@ -152,23 +150,12 @@ def test_a_controller_that_never_answers_times_out(sample_controllers):
     bot.close()
 
 
-def _cli(*args):
-    env = {**os.environ, "PYTHONPATH": str(TESTS)}
-    return subprocess.Popen([sys.executable, "-m", "turtlescout.cli", *args], env=env,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-
-
-def test_sigterm_is_an_interruption_with_every_output_and_a_closed_mcap(tmp_path, outputs):
+def test_sigterm_is_an_interruption_with_every_output_and_a_closed_mcap(tmp_path, outputs,
+                                                                        interrupted):
     out, record = tmp_path / "run", tmp_path / "run" / "run.mcap"  # --record inside --out
-    proc = _cli("run", "--arena-seed", "2", "--out", str(out), "--record", str(record))
-    deadline = time.monotonic() + 120
-    buf = ""
-    while time.monotonic() < deadline and "coverage" not in buf:
-        buf += proc.stderr.read(1)
-    time.sleep(1.0)
-    proc.send_signal(signal.SIGTERM)
-    _, stderr = proc.communicate(timeout=120)
-    assert proc.returncode == 128 + signal.SIGTERM, stderr
+    code, _, stderr = interrupted("run", "--arena-seed", "2", "--out", str(out), "--record",
+                                  str(record), sig=signal.SIGTERM, settle_s=1.0)
+    assert code == 128 + signal.SIGTERM, stderr
     assert "Traceback" not in stderr
     metrics = outputs(out)
     assert metrics["status"] == "interrupted" and metrics["error"] == "interrupted by SIGTERM"
