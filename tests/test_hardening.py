@@ -233,3 +233,19 @@ def test_bench_agrees_on_a_run_whose_mapper_never_took_a_scan(keep_runs, tmp_pat
     if keep_runs:
         (folder,) = (tmp_path / "runs").iterdir()
         assert outputs(folder)["status"] == "completed"
+
+
+def test_stop_signals_stay_handled_until_the_outputs_are_written():
+    from turtlescout.contest.signals import StopSignals
+
+    before = signal.getsignal(signal.SIGTERM)
+    stop = StopSignals()
+    with stop:
+        with stop:  # run_contest re-enters the one play() holds
+            pass
+        assert signal.getsignal(signal.SIGTERM) == stop._handle  # still ours while writing
+        with pytest.raises(KeyboardInterrupt):
+            signal.raise_signal(signal.SIGTERM)
+        signal.raise_signal(signal.SIGTERM)  # a second one is ignored: writing goes on
+        assert stop.received == signal.SIGTERM
+    assert signal.getsignal(signal.SIGTERM) == before

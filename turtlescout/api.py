@@ -156,9 +156,8 @@ def play(
         except ControllerFailed as exc:  # the user's module or class could not be loaded
             raise InputError(str(exc)) from None
         finally:
-            close = getattr(the_controller, "close", None)
-            if isinstance(the_controller, IsolatedController) and callable(close):
-                close()
+            if isinstance(the_controller, IsolatedController):
+                the_controller.close()
         if out_dir is not None:
             from turtlescout.outputs.run_files import write_outputs
 

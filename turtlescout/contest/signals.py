@@ -22,6 +22,7 @@ class StopSignals:
     def __init__(self) -> None:
         self.received: int | None = None
         self._previous: dict[int, object] = {}
+        self._depth = 0  # re-entered by the runner inside play(): the outermost exit restores
 
     def _handle(self, signum, frame) -> None:
         if self.received is None:  # the first one stops the run; later ones are ignored,
@@ -29,7 +30,8 @@ class StopSignals:
             raise KeyboardInterrupt
 
     def __enter__(self) -> StopSignals:
-        if threading.current_thread() is threading.main_thread() and not self._previous:
+        self._depth += 1
+        if threading.current_thread() is threading.main_thread() and self._depth == 1:
             for sig in STOP_SIGNALS:
                 previous = signal.getsignal(sig)
                 if previous is not signal.SIG_IGN:
@@ -38,6 +40,9 @@ class StopSignals:
         return self
 
     def __exit__(self, *exc) -> None:
+        self._depth -= 1
+        if self._depth:
+            return
         for sig, previous in self._previous.items():
             signal.signal(sig, previous)
         self._previous.clear()
