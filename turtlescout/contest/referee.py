@@ -11,6 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from turtlescout import turtlebot2 as tb
+from turtlescout.geometry import wrap_angle
 from turtlescout.sim.simulator import TruthState
 from turtlescout.world.model import World
 from turtlescout.world.shapes import min_signed_distance
@@ -135,7 +136,7 @@ class Referee:
         x, y, yaw = np.asarray(self._x), np.asarray(self._y), np.asarray(self._yaw)
         dt = np.maximum(np.diff(t), 1e-9)
         step = np.hypot(np.diff(x), np.diff(y))
-        turn = np.abs(np.angle(np.exp(1j * np.diff(yaw))))
+        turn = np.abs(wrap_angle(np.diff(yaw)))
         jumps = np.flatnonzero((step > IMPOSSIBLE_SPEED * dt) | (turn > IMPOSSIBLE_TURN_RATE * dt))
         if len(jumps):
             k = jumps[0]
@@ -146,7 +147,7 @@ class Referee:
         inside = np.flatnonzero(depth > IMPOSSIBLE_PENETRATION)
         if len(inside):
             k = inside[0]
-            return (f"the robot was {depth[k]:.2f} m inside an obstacle at t = {t[k]:.2f} s")
+            return f"the robot was {depth[k]:.2f} m inside an obstacle at t = {t[k]:.2f} s"
         return None
 
     def clearance(self) -> np.ndarray:
