@@ -193,28 +193,26 @@ def resolve_world(world: str | os.PathLike[str] | World | int, family: str | Non
                      f"got {type(world).__name__}")
 
 
-def _controller(spec: Any, check: bool = False):
+def _controller(spec: Any):
     """The controller to play: a user's ``module:Class`` runs in its own process (it
     must not reach the simulator, so its module is never imported here); built-ins,
     classes and instances run in this one."""
     if isinstance(spec, str) and spec not in CONTROLLERS and ":" in spec:
-        controller = IsolatedController(spec)
-        if check:
-            try:
-                controller.wait_started()
-            except ControllerFailed as exc:
-                controller.close()
-                raise InputError(str(exc)) from None
-        return controller
+        return IsolatedController(spec)
     return load_controller(spec)
 
 
 def check_controller(spec: Any) -> None:
     """Raise :class:`InputError` if ``spec`` names no loadable controller (a user's
     ``module:Class`` is tried in a child process, as it will be played)."""
-    controller = _controller(spec, check=True)
+    controller = _controller(spec)
     if isinstance(controller, IsolatedController):
-        controller.close()
+        try:
+            controller.wait_started()
+        except ControllerFailed as exc:
+            raise InputError(str(exc)) from None
+        finally:
+            controller.close()
 
 
 def check_settings(config: RunConfig) -> None:

@@ -145,7 +145,7 @@ def world_file_arenas(paths: list[str], model_path: list[Path] | None = None) ->
     """
     import yaml
 
-    from turtlescout.world.files import load_world, world_to_dict
+    from turtlescout.world.files import GAZEBO_SUFFIXES, load_world, world_to_dict
 
     arenas = []
     for given in paths:
@@ -159,7 +159,7 @@ def world_file_arenas(paths: list[str], model_path: list[Path] | None = None) ->
         else:
             raise InputError(f"{given}: no such file or folder")
         for file in files:
-            gazebo = file.suffix in (".world", ".sdf")
+            gazebo = file.suffix.lower() in GAZEBO_SUFFIXES
             world = load_world(file, model_path or []) if gazebo else load_world(file)
             text = file.read_text(encoding="utf-8")
             digest = hashlib.sha1(text.encode()).hexdigest()[:12]

@@ -114,7 +114,7 @@ def _jobs(args):
         parse_seed_range,
         world_file_arenas,
     )
-    from turtlescout.contest.runner import GOVERNOR_MODES
+    from turtlescout.contest.runner import check_governor
     from turtlescout.robot.mapping.base import make_mapper
     from turtlescout.sim.odometry import noise_profile
 
@@ -146,10 +146,9 @@ def _jobs(args):
         for name in noises:
             noise_profile(name)
     governors = parse_names(args.governors, "--governor")
-    for name in governors:
-        if name not in GOVERNOR_MODES:
-            raise InputError(f"--governor: unknown governor mode '{name}' "
-                             f"(expected {', '.join(GOVERNOR_MODES)})")
+    with for_flag("--governor"):
+        for name in governors:
+            check_governor(name)
     if not (math.isfinite(args.scan_noise) and args.scan_noise >= 0):
         raise InputError("--scan-noise: must be a number >= 0")
     seeds = parse_seed_range(args.seeds, "--seeds")

@@ -124,8 +124,9 @@ def _run_world(args):
 def cmd_run(args) -> int:
     """Play one contest from the flags, write its run folder and print a summary.
 
-    Returns 0, 2 when the controller failed (traceback in the run folder), 130 when
-    interrupted, 1 when the run crashed; bad flags raise
+    Returns 0, 2 when the controller failed (traceback in the run folder) or the run
+    was tampered with, 130 or 143 when interrupted by SIGINT or SIGTERM, 1 when the run
+    crashed; bad flags raise
     :class:`~turtlescout.errors.InputError`.
     """
     from turtlescout.api import check_controller, play

@@ -70,11 +70,3 @@ class ObserverGroup:
 
     def on_end(self, record: RunRecord) -> None:
         self._call("on_end", record)
-
-
-def controller_status(controller) -> str | None:
-    """What the controller says it is doing: ``status`` if it has one, else ``state``."""
-    status = getattr(controller, "status", None) or getattr(controller, "state", None)
-    if status is None:
-        return None
-    return str(getattr(status, "value", status))

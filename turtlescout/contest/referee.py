@@ -97,11 +97,8 @@ class Referee:
         v = np.asarray(self._v[lo:])
         if np.abs(v).max() <= min(cfg.near_speed, cfg.max_speed) + cfg.tolerance:
             return 0.0  # a mean of these speeds breaks neither rule
-        speed = np.abs(self.smoothed_speed(v, window))
-        clearance = min_signed_distance(self.world.obstacles, np.asarray(self._x[lo:]),
-                                        np.asarray(self._y[lo:])) - tb.BASE_RADIUS
-        fast = speed > cfg.max_speed + cfg.tolerance
-        near = (speed > cfg.near_speed + cfg.tolerance) & (clearance < cfg.near_clearance)
+        clearance = self.clearance(np.asarray(self._x[lo:]), np.asarray(self._y[lo:]))
+        fast, near = self._too_fast(np.abs(self.smoothed_speed(v, window)), clearance)
         dt = np.diff(t, prepend=t[0])
         keep = (np.arange(lo, n) >= start) & (t <= cfg.time_limit_s + 1e-9)
         return float(dt[(fast | near) & keep].sum())
@@ -150,10 +147,21 @@ class Referee:
             return f"the robot was {depth[k]:.2f} m inside an obstacle at t = {t[k]:.2f} s"
         return None
 
-    def clearance(self) -> np.ndarray:
-        """Distance from the body edge to the nearest obstacle of any height."""
-        x, y = np.asarray(self._x), np.asarray(self._y)
+    def clearance(self, x: np.ndarray | None = None, y: np.ndarray | None = None
+                  ) -> np.ndarray:
+        """Distance from the body edge to the nearest obstacle of any height, at every
+        sample (or at the positions ``x``, ``y``)."""
+        if x is None:
+            x, y = np.asarray(self._x), np.asarray(self._y)
         return min_signed_distance(self.world.obstacles, x, y) - tb.BASE_RADIUS
+
+    def _too_fast(self, speed: np.ndarray, clearance: np.ndarray
+                  ) -> tuple[np.ndarray, np.ndarray]:
+        """Which smoothed speeds break the top-speed rule, and which the near rule."""
+        cfg = self.config
+        fast = speed > cfg.max_speed + cfg.tolerance
+        near = (speed > cfg.near_speed + cfg.tolerance) & (clearance < cfg.near_clearance)
+        return fast, near
 
     def summary(self) -> dict:
         cfg = self.config
@@ -169,8 +177,7 @@ class Referee:
         step = np.hypot(np.diff(x, prepend=x[0]), np.diff(y, prepend=y[0]))
         before = t <= cfg.time_limit_s + 1e-9
         speed = np.abs(self.smoothed_speed())
-        fast = speed > cfg.max_speed + cfg.tolerance
-        near = (speed > cfg.near_speed + cfg.tolerance) & (self.clearance() < cfg.near_clearance)
+        fast, near = self._too_fast(speed, self.clearance())
         return {
             "path_length_m": float(step[before].sum()),
             "max_speed_mps": float(speed[before].max()),

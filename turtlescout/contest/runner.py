@@ -18,7 +18,7 @@ from collections.abc import Callable, Sequence
 import numpy as np
 
 from turtlescout import turtlebot2 as tb
-from turtlescout.contest.observers import ObserverGroup, RunObserver, StepFrame, controller_status
+from turtlescout.contest.observers import ObserverGroup, RunObserver, StepFrame
 from turtlescout.contest.records import RunConfig, RunRecord, RunStatus, TrajectoryRow
 from turtlescout.contest.referee import Referee, RefereeConfig
 from turtlescout.contest.scoring import Scorer, first_time_reaching
@@ -26,7 +26,7 @@ from turtlescout.contest.signals import StopSignals
 from turtlescout.errors import InputError
 from turtlescout.geometry import Pose2D
 from turtlescout.msgs import Observation, Twist
-from turtlescout.robot.controllers.base import Controller, ControllerInfo
+from turtlescout.robot.controllers.base import Controller, ControllerInfo, controller_status
 from turtlescout.robot.mapping.base import Mapper
 from turtlescout.robot.safety.governor import GovernorConfig, SpeedGovernor
 from turtlescout.robot.stack import ControllerError, RobotStack
@@ -95,10 +95,6 @@ class Contest:
     @property
     def time_up(self) -> bool:
         return self.steps_left <= 0
-
-    @property
-    def time(self) -> float:
-        return self.sim.time
 
     def sense(self) -> Observation:
         """The messages of this step through the mapper: what the controller sees."""
@@ -234,11 +230,16 @@ def run_contest(
         return contest.finish(status, error, trace)
 
 
+def check_governor(mode: str) -> None:
+    """Raise :class:`InputError` unless ``mode`` is one of :data:`GOVERNOR_MODES`."""
+    if mode not in GOVERNOR_MODES:
+        raise InputError(f"unknown governor mode '{mode}' "
+                         f"(expected {', '.join(GOVERNOR_MODES)})")
+
+
 def make_governor(config: RunConfig) -> SpeedGovernor | bool:
     """The speed governor of a run, from ``config.governor``."""
-    if config.governor not in GOVERNOR_MODES:
-        raise InputError(f"unknown governor mode '{config.governor}' "
-                         f"(expected {', '.join(GOVERNOR_MODES)})")
+    check_governor(config.governor)
     if config.governor == "off":
         return False
     return SpeedGovernor(GovernorConfig(time_limit_s=config.time_limit_s,

@@ -7,6 +7,7 @@ governor, the referee and the scorer are the contest's own.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from typing import Any, ClassVar
 
@@ -206,12 +207,9 @@ class ExploreEnv(gymnasium.Env):
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
         run_seed = seed if seed is not None else int(self.np_random.integers(2**31 - 1))
-        cfg = self._config
-        config = RunConfig(world=cfg.world, controller=AGENT, mapper=cfg.mapper,
-                           time_limit_s=cfg.time_limit_s, odometry_noise=cfg.odometry_noise,
-                           seed=run_seed, governor=cfg.governor)
-        check_settings(config)
-        self._contest = contest = Contest(config, None, make_mapper(cfg.mapper, seed=run_seed))
+        config = dataclasses.replace(self._config, seed=run_seed)
+        check_settings(config)  # a bad reset seed
+        self._contest = contest = Contest(config, None, make_mapper(config.mapper, seed=run_seed))
         self._renderer = None
         contest.start()
         self._obs = obs = contest.sense()

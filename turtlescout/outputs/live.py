@@ -364,9 +364,8 @@ class _Listener(ServerListener):
 
     The server calls the ``ServerListener`` method of each event and logs a
     ``Callback failed`` error (a line on stderr) for one that is missing: one per
-    channel when a client leaves, without ``on_unsubscribe``. So every method is
-    here, doing nothing but ``on_subscribe``; the base class supplies any that a
-    later SDK adds.
+    channel when a client leaves, without ``on_unsubscribe``. The base class supplies
+    every method as a no-op; only ``on_subscribe`` does something here.
     """
 
     def __init__(self, flag: threading.Event):
@@ -374,36 +373,6 @@ class _Listener(ServerListener):
 
     def on_subscribe(self, client, channel) -> None:
         self.flag.set()
-
-    def on_unsubscribe(self, client, channel) -> None:
-        pass
-
-    def on_client_advertise(self, client, channel) -> None:
-        pass
-
-    def on_client_unadvertise(self, client, client_channel_id) -> None:
-        pass
-
-    def on_message_data(self, client, client_channel_id, data) -> None:
-        pass
-
-    def on_get_parameters(self, client, param_names, request_id=None) -> list:
-        return []
-
-    def on_set_parameters(self, client, parameters, request_id=None) -> list:
-        return parameters
-
-    def on_parameters_subscribe(self, param_names) -> None:
-        pass
-
-    def on_parameters_unsubscribe(self, param_names) -> None:
-        pass
-
-    def on_connection_graph_subscribe(self) -> None:
-        pass
-
-    def on_connection_graph_unsubscribe(self) -> None:
-        pass
 
 
 def start_live_server(host: str, port: int, context: foxglove.Context,

@@ -351,7 +351,7 @@ def _include(reader: _Reader, el: Element, source: str
     name = uri.removeprefix("model://").strip("/").split("/")[0]
     if name in BUILT_IN_MODELS:
         return None
-    model_dir = _find_model(reader, uri, source)
+    model_dir = _resolve_uri(reader, uri, source, Path.is_dir)
     if model_dir is None:
         where = ", ".join(str(d) for d in reader.model_path) or "no folders"
         raise reader.fail(uri_el, f"{uri} not found in the model path ({where}; give "
@@ -371,14 +371,19 @@ def _include(reader: _Reader, el: Element, source: str
     return model, str(sdf_file), pose
 
 
-def _find_model(reader: _Reader, uri: str, source: str) -> Path | None:
+def _resolve_uri(reader: _Reader, uri: str, source: str, exists) -> Path | None:
+    """Where ``model://...``, ``file://...`` or a relative ``uri`` points, if ``exists``
+    (``Path.is_dir`` or ``Path.is_file``) holds there; ``model://`` searches the model
+    path, the others are relative to the file ``source``."""
     if uri.startswith("model://"):
-        name = uri.removeprefix("model://").strip("/")
-        return next((d / name for d in reader.model_path if (d / name).is_dir()), None)
+        rest = uri.removeprefix("model://").strip("/")
+        return next((d / rest for d in reader.model_path if exists(d / rest)), None)
+    if not uri:
+        return None
     path = Path(uri.removeprefix("file://"))
     if not path.is_absolute():
         path = Path(source).parent / path
-    return path if path.is_dir() else None
+    return path if exists(path) else None
 
 
 def _model_sdf_file(reader: _Reader, model_dir: Path) -> Path:
@@ -563,14 +568,8 @@ def _mesh_obstacle(reader: _Reader, mesh: Element, placed: Transform, scale: np.
 
 def _mesh_bounds(reader: _Reader, uri: str, source: str) -> tuple[np.ndarray, np.ndarray] | None:
     """The (min, max) corners of a mesh file's vertices, or None if unreadable."""
-    path: Path | None = None
-    if uri.startswith("model://"):
-        rest = uri.removeprefix("model://")
-        path = next((d / rest for d in reader.model_path if (d / rest).is_file()), None)
-    elif uri:
-        p = Path(uri.removeprefix("file://"))
-        path = p if p.is_absolute() else Path(source).parent / p
-    if path is None or not path.is_file():
+    path = _resolve_uri(reader, uri, source, Path.is_file)
+    if path is None:
         return None
     try:
         points = _mesh_points(path)

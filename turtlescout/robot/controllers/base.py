@@ -84,3 +84,11 @@ def checked_command(cmd) -> Twist:
     if not (math.isfinite(cmd.linear_x) and math.isfinite(cmd.angular_z)):
         raise BadCommand(f"step() returned a non-finite command {cmd}")
     return Twist(float(cmd.linear_x), float(cmd.angular_z))
+
+
+def controller_status(controller) -> str | None:
+    """What the controller says it is doing: ``status`` if it has one, else ``state``."""
+    status = getattr(controller, "status", None) or getattr(controller, "state", None)
+    if status is None:
+        return None
+    return str(getattr(status, "value", status))

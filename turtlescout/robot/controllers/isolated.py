@@ -29,7 +29,12 @@ from multiprocessing.connection import Connection
 
 from turtlescout.errors import InputError
 from turtlescout.msgs import Observation, Twist
-from turtlescout.robot.controllers.base import BadCommand, ControllerInfo, checked_command
+from turtlescout.robot.controllers.base import (
+    BadCommand,
+    ControllerInfo,
+    checked_command,
+    controller_status,
+)
 
 STEP_TIMEOUT_S = 30.0  # wall seconds for one reset() or step()
 START_TIMEOUT_S = 60.0  # wall seconds to import the module and build the controller
@@ -237,7 +242,6 @@ def _serve(target: str, conn: Connection) -> None:
 def _ok(cmd: Twist, controller) -> bytes:
     explored = getattr(controller, "explored_at_s", None)
     has = isinstance(explored, int | float) and math.isfinite(explored)
-    status = getattr(controller, "status", None) or getattr(controller, "state", None)
-    text = "" if status is None else str(getattr(status, "value", status))
+    text = controller_status(controller) or ""
     return _OK.pack(_KIND_OK, cmd.linear_x, cmd.angular_z, has,
                     float(explored) if has else 0.0) + text[:MAX_TEXT].encode()
