@@ -2,6 +2,7 @@
 explore run and a Foxglove WebSocket client. Tests never import each other's modules."""
 
 import asyncio
+import importlib.util
 import json
 import os
 import re
@@ -16,8 +17,12 @@ from types import SimpleNamespace
 
 import pytest
 import websockets
+from ros_fixtures import contest_node, ros1_env, rospy_available  # noqa: F401 - ROS fixtures
 
 from turtlescout.world.model import Obstacle
+
+if importlib.util.find_spec("rclpy") is None:  # no ROS 2 here: test_ros2.py runs them
+    collect_ignore = ["ros2"]
 
 # A suite started in the background by a non-interactive shell inherits SIGINT as
 # ignored, and so would every child process; the Ctrl-C tests need it live. A handler

@@ -24,11 +24,15 @@ ALLOWED = {
     "sim": (*BASE, "world", "msgs"),
     "robot": (*BASE, "msgs"),
     "contest": (*BASE, "world", "sim", "msgs", "robot"),
-    "outputs": (*BASE, "world", "msgs", "contest"),
-    "api": (*BASE, "world", "sim", "msgs", "robot", "contest", "outputs"),
+    # The ROS bridge turns messages into ROS messages and back: like the robot stack, it
+    # never sees the simulator or ground truth.
+    "ros": (*BASE, "msgs", "robot"),
+    "outputs": (*BASE, "world", "msgs", "contest", "ros"),
+    "api": (*BASE, "world", "sim", "msgs", "robot", "contest", "outputs", "ros"),
     "bench": (*BASE, "world", "sim", "msgs", "robot", "contest", "outputs", "api"),
     "gym": (*BASE, "world", "sim", "msgs", "robot", "contest", "outputs", "api"),
-    "commands": (*BASE, "world", "sim", "msgs", "robot", "contest", "outputs", "api", "bench"),
+    "commands": (*BASE, "world", "sim", "msgs", "robot", "contest", "outputs", "api", "bench",
+                 "ros"),
     "cli": ("errors", "commands"),
 }
 

@@ -10,4 +10,5 @@ COMMANDS = (
     "turtlescout.commands.arena",
     "turtlescout.commands.replay",
     "turtlescout.commands.bench",
+    "turtlescout.commands.ros",
 )

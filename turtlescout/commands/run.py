@@ -24,13 +24,24 @@ from turtlescout.errors import InputError
 
 def register(sub) -> None:
     """Add ``run`` to the subcommand parsers ``sub``."""
-    from turtlescout.contest.runner import GOVERNOR_MODES
     from turtlescout.robot.controllers.base import DEFAULT_CONTROLLER
+
+    run = sub.add_parser("run", help="play one contest and write its report")
+    add_contest_arguments(run)
+    run.add_argument("--controller", default=DEFAULT_CONTROLLER,
+                     help=f"built-in name or module:Class (default {DEFAULT_CONTROLLER})")
+    add_live_arguments(run, speed_default="1 with --live, else max")
+    run.set_defaults(func=cmd_run)
+
+
+def add_contest_arguments(run, governor_default: str = "strict") -> None:
+    """The flags of a contest (world, mapper, noise, governor, outputs), shared by
+    ``run`` and ``ros sim``."""
+    from turtlescout.contest.runner import GOVERNOR_MODES
     from turtlescout.robot.mapping.base import DEFAULT_MAPPER
     from turtlescout.sim.odometry import NOISE_PROFILES
     from turtlescout.world.families import DEFAULT_FAMILY, FAMILIES
 
-    run = sub.add_parser("run", help="play one contest and write its report")
     where = run.add_mutually_exclusive_group()
     where.add_argument("--world", type=Path,
                        help="a turtlescout-world/1 YAML file or a Gazebo .world file")
@@ -40,17 +51,15 @@ def register(sub) -> None:
                      help=f"family of the generated arena: {', '.join(FAMILIES)} "
                           f"(default {DEFAULT_FAMILY})")
     add_gazebo_arguments(run)
-    run.add_argument("--controller", default=DEFAULT_CONTROLLER,
-                     help=f"built-in name or module:Class (default {DEFAULT_CONTROLLER})")
     run.add_argument("--mapper", default=DEFAULT_MAPPER, help=f"mapper (default {DEFAULT_MAPPER})")
     run.add_argument("--odometry-noise", default="gazebo", choices=list(NOISE_PROFILES),
                      help="odometry noise profile (default gazebo)")
     run.add_argument("--scan-noise", type=float, default=0.0, metavar="STD",
                      help="Gaussian range noise of the scan, m (default 0)")
-    run.add_argument("--governor", default="strict", choices=GOVERNOR_MODES,
-                     help="speed governor: strict (default; unseen low walls may hide "
-                          "anywhere, so 0.1 m/s), scan (trust the robot's data, up to "
-                          "0.25 m/s) or off")
+    run.add_argument("--governor", default=governor_default, choices=GOVERNOR_MODES,
+                     help=f"speed governor (default {governor_default}): strict (unseen low "
+                          "walls may hide anywhere, so 0.1 m/s), scan (trust the robot's "
+                          "data, up to 0.25 m/s) or off")
     run.add_argument("--seed", type=non_negative_int, default=0, help="run seed (default 0)")
     run.add_argument("--time-limit", type=positive_float, default=tb.TIME_LIMIT_S, metavar="S",
                      help=f"contest length in sim seconds (default {tb.TIME_LIMIT_S:.0f})")
@@ -58,10 +67,10 @@ def register(sub) -> None:
                      help="output folder (default runs/<timestamp>/)")
     run.add_argument("--json", action="store_true", help="print metrics.json as the last line")
     run.add_argument("--quiet", action="store_true", help="no progress bar")
-    add_live_arguments(run, speed_default="1 with --live, else max")
-    run.add_argument("--record", type=Path, default=None, metavar="FILE.mcap",
-                     help="also record the run to an MCAP file (Foxglove, ROS 2 bag format)")
-    run.set_defaults(func=cmd_run)
+    run.add_argument("--record", type=Path, default=None, metavar="PATH",
+                     help="also record the run, in the format of PATH's suffix: .mcap: "
+                          "Foxglove channels (protobuf, for Foxglove Studio); .bag: ROS 1 "
+                          "bag; DIR.rosbag2 (or DIR): ROS 2 bag (MCAP, ros2msg)")
 
 
 def add_live_arguments(parser, speed_default: str) -> None:
@@ -77,7 +86,7 @@ def add_live_arguments(parser, speed_default: str) -> None:
                         help=f"pace at X times real time, or max (default {speed_default})")
 
 
-def _observers(args, out: Path) -> list:
+def contest_observers(args, out: Path) -> list:
     """Pacing, live view and recording, from the flags (servers start here, fail fast)."""
     from turtlescout.outputs.live import LiveObserver, Pacer, parse_speed
 
@@ -86,7 +95,7 @@ def _observers(args, out: Path) -> list:
         speed = parse_speed(args.speed) if args.speed is not None else default
     observers: list = [Pacer(speed)] if speed is not None else []
     if args.record is not None:
-        from turtlescout.outputs.mcap_record import McapRecorder, check_record_path
+        from turtlescout.outputs.mcap_record import check_record_path
 
         if args.record.resolve().is_relative_to(out.resolve()):
             out.mkdir(parents=True, exist_ok=True)  # --record inside --out (checked writable)
@@ -99,7 +108,7 @@ def _observers(args, out: Path) -> list:
     if args.record is not None:
         try:
             with for_flag("--record"):
-                observers.append(McapRecorder(args.record))
+                observers.append(_recorder(args.record))
         except BaseException:
             if live is not None:
                 live.server.stop()
@@ -107,7 +116,18 @@ def _observers(args, out: Path) -> list:
     return observers
 
 
-def _run_world(args):
+def _recorder(path: Path):
+    """The recorder of ``--record PATH``, by its suffix: Foxglove MCAP or a ROS bag."""
+    if path.suffix.lower() == ".mcap":
+        from turtlescout.outputs.mcap_record import McapRecorder
+
+        return McapRecorder(path)
+    from turtlescout.outputs.rosbag_record import RosbagRecorder
+
+    return RosbagRecorder(path)
+
+
+def run_world(args):
     """The arena of the flags: ``--world`` or a generated ``--arena-seed``/``--family``."""
     from turtlescout.api import resolve_world
 
@@ -130,21 +150,12 @@ def cmd_run(args) -> int:
     :class:`~turtlescout.errors.InputError`.
     """
     from turtlescout.api import check_controller, play
-    from turtlescout.outputs.run_files import check_out_dir
-    from turtlescout.robot.mapping.base import make_mapper
 
-    world = _run_world(args)
-    with for_flag("--scan-noise"):
-        if not (math.isfinite(args.scan_noise) and args.scan_noise >= 0):
-            raise InputError("must be a number >= 0")
+    world = run_world(args)
     with for_flag("--controller"):  # fail fast, before any work, on a bad name
         check_controller(args.controller)
-    with for_flag("--mapper"):
-        make_mapper(args.mapper)
-    out = args.out or Path("runs") / time.strftime("%Y%m%d-%H%M%S")
-    with for_flag("--out"):
-        check_out_dir(out)  # now, not after the contest; and --record may go inside it
-    observers = _observers(args, out)
+    out = check_contest_flags(args)
+    observers = contest_observers(args, out)
     bar = None if args.quiet else _progress_bar(args.time_limit)
     result = None
     try:
@@ -157,16 +168,41 @@ def cmd_run(args) -> int:
     finally:
         if bar:
             bar.close(result.record.sim_time_s if result else None)
+    return report_result(result, args, out, who=f"controller {args.controller}")
+
+
+def check_contest_flags(args) -> Path:
+    """Check ``--scan-noise``, ``--mapper`` and ``--out`` before the contest; the run
+    folder (``--out``, default ``runs/<timestamp>/``)."""
+    from turtlescout.outputs.run_files import check_out_dir
+    from turtlescout.robot.mapping.base import make_mapper
+
+    with for_flag("--scan-noise"):
+        if not (math.isfinite(args.scan_noise) and args.scan_noise >= 0):
+            raise InputError("must be a number >= 0")
+    with for_flag("--mapper"):
+        make_mapper(args.mapper)
+    out = args.out or Path("runs") / time.strftime("%Y%m%d-%H%M%S")
+    with for_flag("--out"):
+        check_out_dir(out)  # now, not after the contest; and --record may go inside it
+    return out
+
+
+def report_result(result, args, out: Path, who: str) -> int:
+    """Print the summary (and ``--json``) of a played contest; its exit code.
+
+    ``who`` names what drove the robot, for the error line.
+    """
     m = result.metrics
     _print_summary(m, out)
     if args.json:
         print(json.dumps(m))
     if result.status == RunStatus.CONTROLLER_ERROR:
-        print(f"turtlescout: error: controller {args.controller}: {result.error} "
+        print(f"turtlescout: error: {who}: {result.error} "
               f"(traceback in {out / 'traceback.txt'})", file=sys.stderr)
         return EXIT_BAD_INPUT
     if result.status == RunStatus.TAMPERED:
-        print(f"turtlescout: error: controller {args.controller}: {result.error} "
+        print(f"turtlescout: error: {who}: {result.error} "
               f"(the run is not scored)", file=sys.stderr)
         return EXIT_BAD_INPUT
     if result.status == RunStatus.INTERRUPTED:

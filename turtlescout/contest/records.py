@@ -63,6 +63,8 @@ def spec_name(spec: Any) -> str:
     """A readable name for a controller or mapper spec: the name, or ``module:Class``."""
     if isinstance(spec, str):
         return spec
+    if isinstance(label := getattr(spec, "label", None), str):  # e.g. "ros1 node (./contest1)"
+        return label
     cls = spec if isinstance(spec, type) else type(spec)
     return f"{cls.__module__}:{cls.__qualname__}"
 

@@ -42,7 +42,24 @@ CHUNK_SIZE = 8 << 20
 
 
 def check_record_path(path: Path) -> Path:
-    """A path the recording can be written to, or a one-line :class:`InputError`."""
+    """A path ``--record`` can write to, or a one-line :class:`InputError`.
+
+    By the suffix: ``.mcap`` (this module's Foxglove recording), ``.bag``, ``.rosbag2``
+    or none (a ROS bag: :func:`turtlescout.outputs.rosbag_record.check_rosbag_path`).
+    """
+    path = Path(path)
+    if path.suffix.lower() != ".mcap":
+        from turtlescout.outputs.rosbag_record import bag_format, check_rosbag_path
+
+        if bag_format(path) is not None:
+            return check_rosbag_path(path)
+        raise InputError(f"{path}: expected a file name ending in .mcap or .bag, "
+                         f"or a folder DIR.rosbag2")
+    return check_mcap_path(path)
+
+
+def check_mcap_path(path: Path) -> Path:
+    """A path an MCAP recording can be written to, or a one-line :class:`InputError`."""
     path = Path(path)
     if path.suffix.lower() != ".mcap":
         raise InputError(f"{path}: expected a file name ending in .mcap")
@@ -57,7 +74,7 @@ class McapRecorder:
     """Records a run to ``path`` (created, or overwritten) with the live view's channels."""
 
     def __init__(self, path: Path, flush_period_s: float = FLUSH_PERIOD_S):
-        self.path = check_record_path(path)
+        self.path = check_mcap_path(path)
         self.flush_period_s = flush_period_s
         self.context = foxglove.Context()
         options = MCAPWriteOptions(chunk_size=CHUNK_SIZE)

@@ -1,0 +1,69 @@
+"""The ROS 2 bridge for real: ``turtlescout ros sim --ros 2`` and an rclpy node, or
+``ros drive --ros 2``, in two processes."""
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from turtlescout.world.files import save_world
+from turtlescout.world.model import Pose2D, World
+
+RCLPY_NODE = Path(__file__).parents[1] / "ros_nodes" / "rclpy_node.py"
+pytestmark = pytest.mark.filterwarnings("ignore:module 'sre_:DeprecationWarning")
+
+
+def turtlescout(*args):
+    return [sys.executable, "-m", "turtlescout.cli", *map(str, args)]
+
+
+@pytest.fixture
+def brick_world(tmp_path, rooms):
+    """A 4 x 4 m room with a low brick wall (invisible to the scan) 1 m ahead."""
+    world = World(name="brick", obstacles=(*rooms.walls(4, 4),
+                                           rooms.box(1.3, 0, 0.2, 2.0, h=0.1, name="bricks")),
+                  start=Pose2D(0, 0, 0))
+    save_world(world, tmp_path / "brick.yaml")
+    return tmp_path / "brick.yaml"
+
+
+def test_rclpy_node_drives_the_sim_and_feels_the_bumper(ros_env, brick_world, tmp_path,
+                                                        outputs):
+    out = tmp_path / "run"
+    done = subprocess.run(
+        turtlescout("ros", "sim", "--ros", "2", "--world", brick_world, "--time-limit", 60,
+                    "--rate", "max", "--out", out, "--quiet", "--", sys.executable,
+                    RCLPY_NODE, "--ros-args", "-p", "use_sim_time:=true",
+                    "-p", "duration:=70.0", "-p", "speed:=0.3"),
+        capture_output=True, text=True, timeout=240)
+    assert done.returncode == 0, done.stderr
+    assert "BUMPER 1 1" in done.stdout  # the centre bumper's press reached the node
+    m = outputs(out)
+    assert m["status"] == "completed" and m["sim_time_s"] == pytest.approx(60, abs=0.2)
+    assert m["path_length_m"] > 1.0 and m["invisible_bumps"] >= 1
+    assert m["max_speed_mps"] > 0.26  # as the node wrote it: no governor unless asked
+    assert m["controller"].startswith("ros2 node")
+
+
+def test_ros_drive_explores_against_ros_sim(ros_env, tmp_path):
+    out = tmp_path / "run"
+    sim = subprocess.Popen(
+        turtlescout("ros", "sim", "--ros", "2", "--arena-seed", 0, "--time-limit", 120,
+                    "--rate", "max", "--out", out, "--quiet", "--json"),
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=os.environ)
+    drive = subprocess.Popen(turtlescout("ros", "drive", "--ros", "2", "--controller", "frontier"),
+                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        sim_out, sim_err = sim.communicate(timeout=300)
+        _, drive_err = drive.communicate(timeout=30)  # it ends when the robot goes away
+    finally:
+        for proc in (sim, drive):
+            proc.kill()
+    assert sim.returncode == 0, sim_err
+    assert drive.returncode == 0, drive_err
+    m = json.loads(sim_out.strip().splitlines()[-1])
+    assert m["sim_time_s"] == pytest.approx(120, abs=0.2)
+    assert m["coverage"] > 0.5  # it explored: the start sees ~10% of the arena

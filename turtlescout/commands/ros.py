@@ -1,0 +1,207 @@
+"""``turtlescout ros``: the simulator as a ROS robot, a controller as a ROS node, and
+the ``kobuki_msgs`` package for a team's catkin workspace."""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+from pathlib import Path
+
+from turtlescout import turtlebot2 as tb
+from turtlescout.commands.common import (
+    EXIT_BAD_INPUT,
+    EXIT_INTERRUPTED,
+    for_flag,
+    non_negative_int,
+    positive_float,
+)
+from turtlescout.errors import InputError
+
+ROBOT_GONE_S = 2.0  # ros drive ends when the robot's /scan has been gone this long
+
+
+def register(sub) -> None:
+    """Add ``ros sim``, ``ros drive`` and ``ros kobuki-msgs`` to ``sub``."""
+    from turtlescout.commands.run import add_contest_arguments
+    from turtlescout.robot.controllers.base import DEFAULT_CONTROLLER
+    from turtlescout.robot.mapping.base import DEFAULT_MAPPER
+
+    ros = sub.add_parser("ros", help="the ROS bridge: your ROS node drives the simulated "
+                                     "robot, or a controller drives a ROS robot")
+    verbs = ros.add_subparsers(dest="ros_command", required=True)
+
+    sim = verbs.add_parser(
+        "sim", help="the simulator as a ROS TurtleBot 2; a ROS node drives it",
+        description="Publishes /scan, /odom, /mobile_base/events/bumper, /tf, /clock and "
+                    "/map as the contest's Gazebo does, takes /cmd_vel_mux/input/teleop, "
+                    "and scores the run. With '-- COMMAND...' it starts the node itself.")
+    add_contest_arguments(sim, governor_default="off")
+    _add_ros_argument(sim)
+    sim.add_argument("--rate", default="1", metavar="R|max",
+                     help="sim time per wall time: 1 (default, real time), a factor, or max "
+                          "(lockstep with the node's commands, on /clock)")
+    sim.add_argument("--no-map", action="store_true",
+                     help="do not publish turtlescout's map on /map (run your own SLAM)")
+    sim.add_argument("--faketime", action="store_true",
+                     help="run the node under libfaketime at --rate, so that its wall "
+                          "clock (std::chrono, ros::WallTime) keeps pace with sim time")
+    sim.add_argument("node", nargs="*", metavar="-- COMMAND",
+                     help="the node to start, after --; without it, wait for yours")
+    sim.set_defaults(func=cmd_sim, live=False, speed=None)  # no live view: RViz is yours
+
+    drive = verbs.add_parser(
+        "drive", help="a turtlescout controller as a ROS node on a robot's topics",
+        description="Subscribes /scan, /odom and the bumper events, and publishes the "
+                    "controller's governed command on /cmd_vel_mux/input/teleop.")
+    drive.add_argument("--controller", default=DEFAULT_CONTROLLER,
+                       help=f"built-in name or module:Class (default {DEFAULT_CONTROLLER})")
+    drive.add_argument("--mapper", default=DEFAULT_MAPPER,
+                       help=f"mapper (default {DEFAULT_MAPPER})")
+    drive.add_argument("--governor", default="strict", choices=("strict", "scan", "off"),
+                       help="speed governor (default strict)")
+    drive.add_argument("--seed", type=non_negative_int, default=0, help="run seed (default 0)")
+    drive.add_argument("--time-limit", type=positive_float, default=tb.TIME_LIMIT_S,
+                       metavar="S", help="stop after this many seconds of scan time "
+                                         f"(default {tb.TIME_LIMIT_S:.0f})")
+    _add_ros_argument(drive)
+    drive.set_defaults(func=cmd_drive)
+
+    kobuki = verbs.add_parser(
+        "kobuki-msgs", help="write the kobuki_msgs catkin package (BumperEvent) into DIR")
+    kobuki.add_argument("directory", type=Path, metavar="DIR",
+                        help="your catkin workspace's src/ folder")
+    kobuki.set_defaults(func=cmd_kobuki_msgs)
+
+
+def _add_ros_argument(parser) -> None:
+    parser.add_argument("--ros", default="1", choices=("1", "2"),
+                        help="ROS generation (default 1: rospy, Noetic-era topics)")
+
+
+def parse_rate(text: str) -> float | None:
+    """``--rate``: a positive factor, or ``max`` (None: lockstep, as fast as it goes)."""
+    if text.strip().lower() == "max":
+        return None
+    try:
+        value = float(text)
+    except ValueError:
+        value = math.nan
+    if not (math.isfinite(value) and 1e-3 <= value <= 1e4):
+        raise InputError(f"--rate: expected a factor from 0.001 to 10000 or 'max', got {text!r}")
+    return value
+
+
+def cmd_sim(args) -> int:
+    """Play a contest driven by a ROS node; the exit code is ``run``'s."""
+    from turtlescout.api import play
+    from turtlescout.commands.run import (
+        check_contest_flags,
+        contest_observers,
+        report_result,
+        run_world,
+    )
+    from turtlescout.outputs.live import Pacer
+    from turtlescout.ros.graph import connect
+    from turtlescout.ros.sim_node import (
+        CONNECT_TIMEOUT_S,
+        NodeProcess,
+        RosNodeController,
+        faketime_env,
+    )
+    from turtlescout.ros.topics import TOPICS
+
+    world = run_world(args)
+    rate = parse_rate(args.rate)
+    env = None
+    if args.faketime:
+        if not args.node:
+            raise InputError("--faketime: only for a node started by ros sim (-- COMMAND)")
+        if rate is None:
+            raise InputError("--faketime: needs a numeric --rate (max has no fixed pace)")
+        env = faketime_env(rate)
+    out = check_contest_flags(args)
+    observers = ([Pacer(rate)] if rate is not None else []) + contest_observers(args, out)
+    graph = connect(args.ros, "turtlescout_sim", use_sim_time=True)  # for the nodes
+    node = None
+    try:
+        if args.node:
+            node = NodeProcess(args.node, env)
+        controller = RosNodeController(
+            graph, TOPICS[args.ros], lockstep=rate is None, publish_map=not args.no_map,
+            node=node, wait_for_node_s=CONNECT_TIMEOUT_S if node else None)
+        controller.label = f"ros{args.ros} node" + (f" ({node.describe()})" if node else "")
+        result = play(world, controller, args.mapper, seed=args.seed,
+                      time_limit_s=args.time_limit, odometry_noise=args.odometry_noise,
+                      scan_noise_std=args.scan_noise, governor=args.governor, out=out,
+                      observers=observers)
+    finally:
+        if node is not None:
+            node.stop()
+        graph.close()
+    return report_result(result, args, out, who="node")
+
+
+def cmd_drive(args) -> int:
+    """Drive a ROS robot with a turtlescout controller until the time limit or Ctrl-C."""
+    from turtlescout.api import check_controller, check_settings
+    from turtlescout.contest.records import RunConfig
+    from turtlescout.contest.runner import make_governor
+    from turtlescout.robot.controllers.base import ControllerInfo, load_controller
+    from turtlescout.robot.mapping.base import make_mapper
+    from turtlescout.robot.stack import RobotStack
+    from turtlescout.ros.drive_node import DriveNode
+    from turtlescout.ros.graph import connect
+    from turtlescout.ros.topics import TOPICS
+
+    with for_flag("--controller"):
+        check_controller(args.controller)
+    with for_flag("--mapper"):
+        mapper = make_mapper(args.mapper, seed=args.seed)
+    config = RunConfig(world=None, controller=args.controller, mapper=args.mapper,
+                       time_limit_s=args.time_limit, seed=args.seed, governor=args.governor)
+    check_settings(config)
+    graph = connect(args.ros, "turtlescout_drive", use_sim_time=True)
+    try:
+        info = ControllerInfo(args.seed, args.time_limit, 1.0 / tb.CONTROL_RATE_HZ,
+                              args.governor)
+        stack = RobotStack(load_controller(args.controller), mapper, info,
+                           make_governor(config))
+        node = DriveNode(graph, TOPICS[args.ros], stack)
+        print(f"turtlescout: {args.controller} drives on {TOPICS[args.ros].scan} -> "
+              f"{TOPICS[args.ros].commands[0]} (Ctrl-C to stop)", file=sys.stderr)
+        robot_seen, gone_since = False, None
+        try:
+            while not node.finished.wait(0.2):
+                if not graph.ok():
+                    break
+                here = graph.peers(TOPICS[args.ros].scan) > 0
+                robot_seen |= here
+                gone_since = None if here else (gone_since or time.monotonic())
+                if robot_seen and gone_since and time.monotonic() - gone_since > ROBOT_GONE_S:
+                    print("turtlescout: the robot's scan publisher went away", file=sys.stderr)
+                    break
+        except KeyboardInterrupt:
+            node.stop()
+            print(f"turtlescout: interrupted after {node.steps} steps", file=sys.stderr)
+            return EXIT_INTERRUPTED
+        node.stop()
+        time.sleep(0.2)  # let the zero command go out
+    finally:
+        graph.close()
+    if node.error is not None:
+        print(f"turtlescout: error: controller {args.controller}: "
+              f"{type(node.error).__name__}: {node.error}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    print(f"turtlescout: done after {node.steps} steps", file=sys.stderr)
+    return 0
+
+
+def cmd_kobuki_msgs(args) -> int:
+    """Write the ``kobuki_msgs`` catkin package into ``DIR``."""
+    from turtlescout.ros.kobuki import write_package
+
+    path = write_package(args.directory)
+    print(f"wrote {path}: build it with catkin_make in your workspace")
+    return 0
+

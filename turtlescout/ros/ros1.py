@@ -1,0 +1,200 @@
+"""ROS 1 (rospy) transport: :class:`Ros1Graph`.
+
+rospy comes with Debian's ``python3-rospy`` and is importable only from Debian's own
+``/usr/bin/python3`` (or a venv made from it with ``--system-site-packages``).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from turtlescout.msgs import Bumper, BumperEvent, BumperState, LaserScan, Odometry, Twist
+from turtlescout.ros.graph import RosUnavailable
+from turtlescout.ros.topics import Transform
+
+INSTALL_HINT = (
+    "ROS 1 (rospy) not found for this Python: apt-get install python3-rospy "
+    "python3-sensor-msgs python3-nav-msgs python3-geometry-msgs python3-tf2-msgs "
+    "python3-rosgraph-msgs ros-core-dev, then use a venv made with "
+    "'/usr/bin/python3 -m venv --system-site-packages' (README: Your ROS node)"
+)
+
+
+def _import_ros1():
+    try:
+        import geometry_msgs.msg as geometry_msgs
+        import nav_msgs.msg as nav_msgs
+        import rosgraph
+        import rosgraph_msgs.msg as rosgraph_msgs
+        import rospy
+        import sensor_msgs.msg as sensor_msgs
+        import std_msgs.msg as std_msgs
+        import tf2_msgs.msg as tf2_msgs
+    except ImportError as exc:
+        raise RosUnavailable(f"{INSTALL_HINT} ({exc})") from None
+    return rospy, rosgraph, {
+        "sensor": sensor_msgs, "nav": nav_msgs, "geometry": geometry_msgs,
+        "std": std_msgs, "tf2": tf2_msgs, "rosgraph": rosgraph_msgs,
+    }
+
+
+class Ros1Graph:
+    """One rospy node (rospy allows one per process). Signals stay turtlescout's."""
+
+    def __init__(self, node_name: str, use_sim_time: bool = False):
+        rospy, rosgraph, self._m = _import_ros1()
+        self._rospy = rospy
+        if not rosgraph.is_master_online():
+            uri = os.environ.get("ROS_MASTER_URI", "http://localhost:11311")
+            raise RosUnavailable(f"no ROS master at {uri}: start one with 'roscore' "
+                                 "(or set ROS_MASTER_URI)")
+        if use_sim_time:
+            rospy.set_param("/use_sim_time", True)
+        rospy.init_node(node_name, anonymous=False, disable_signals=True)
+        from turtlescout.ros.kobuki import bumper_event_class
+
+        self._bumper_class = bumper_event_class()
+        self._pubs: dict[str, Any] = {}
+        self._subs: list[Any] = []
+        self._kinds = {
+            "scan": (self._m["sensor"].LaserScan, self._to_scan, self._from_scan),
+            "odom": (self._m["nav"].Odometry, self._to_odom, self._from_odom),
+            "bumper": (self._bumper_class, self._to_bumper, self._from_bumper),
+            "twist": (self._m["geometry"].Twist, self._to_twist, self._from_twist),
+            "map": (self._m["nav"].OccupancyGrid, self._to_map, None),
+            "tf": (self._m["tf2"].TFMessage, self._to_tf, None),
+            "clock": (self._m["rosgraph"].Clock, self._to_clock, None),
+        }
+
+    # RosGraph
+
+    def advertise(self, topic: str, kind: str, latch: bool = False) -> Callable[[Any], None]:
+        """A function publishing a turtlescout value of ``kind`` on ``topic``."""
+        msg_class, to_ros, _ = self._kinds[kind]
+        pub = self._rospy.Publisher(topic, msg_class, queue_size=100, latch=latch)
+        self._pubs[topic] = pub
+
+        def publish(value) -> None:
+            pub.publish(to_ros(value))
+
+        return publish
+
+    def subscribe(self, topic: str, kind: str, callback: Callable[[Any], None]) -> None:
+        """Call ``callback`` with each message on ``topic`` as a turtlescout value."""
+        msg_class, _, from_ros = self._kinds[kind]
+        self._subs.append(self._rospy.Subscriber(
+            topic, msg_class, lambda msg: callback(from_ros(msg)), queue_size=100,
+            tcp_nodelay=True))
+
+    def peers(self, topic: str) -> int:
+        """Connections of our publisher or subscribers of ``topic``."""
+        if topic in self._pubs:
+            return self._pubs[topic].get_num_connections()
+        return sum(s.get_num_connections() for s in self._subs if s.name == topic)
+
+    def ok(self) -> bool:
+        """False once shut down."""
+        return not self._rospy.is_shutdown()
+
+    def close(self) -> None:
+        """Unregister everything and shut the node down."""
+        for handle in [*self._pubs.values(), *self._subs]:
+            handle.unregister()
+        self._pubs.clear()
+        self._subs.clear()
+        self._rospy.signal_shutdown("turtlescout: done")
+
+    # conversions
+
+    def _time(self, t: float):
+        return self._rospy.Time.from_sec(max(0.0, t))
+
+    def _header(self, stamp: float, frame: str):
+        return self._m["std"].Header(stamp=self._time(stamp), frame_id=frame)
+
+    def _to_scan(self, scan: LaserScan):
+        return self._m["sensor"].LaserScan(
+            header=self._header(scan.stamp, scan.frame_id), angle_min=scan.angle_min,
+            angle_max=scan.angle_max, angle_increment=scan.angle_increment,
+            time_increment=0.0, scan_time=0.0, range_min=scan.range_min,
+            range_max=scan.range_max, ranges=np.asarray(scan.ranges, np.float32).tolist(),
+            intensities=[])
+
+    @staticmethod
+    def _from_scan(msg) -> LaserScan:
+        ranges = np.asarray(msg.ranges, float)
+        ranges[~np.isfinite(ranges)] = np.nan  # turtlescout's contract: invalid is NaN
+        ranges.flags.writeable = False
+        return LaserScan(msg.header.stamp.to_sec(), msg.angle_min, msg.angle_max,
+                         msg.angle_increment, msg.range_min, msg.range_max, ranges,
+                         msg.header.frame_id or "camera_depth_frame")
+
+    def _to_odom(self, odom: Odometry):
+        m = self._m["nav"].Odometry()
+        m.header = self._header(odom.stamp, odom.frame_id)
+        m.child_frame_id = odom.child_frame_id
+        p = m.pose.pose
+        p.position.x, p.position.y = odom.x, odom.y
+        p.orientation.z, p.orientation.w = math.sin(odom.yaw / 2), math.cos(odom.yaw / 2)
+        if odom.pose_covariance is not None:
+            m.pose.covariance = list(odom.pose_covariance)
+        m.twist.twist.linear.x, m.twist.twist.angular.z = odom.linear_x, odom.angular_z
+        return m
+
+    @staticmethod
+    def _from_odom(msg) -> Odometry:
+        p, q = msg.pose.pose.position, msg.pose.pose.orientation
+        yaw = math.atan2(2 * (q.w * q.z + q.x * q.y), 1 - 2 * (q.y * q.y + q.z * q.z))
+        cov = tuple(float(v) for v in msg.pose.covariance)
+        return Odometry(msg.header.stamp.to_sec(), p.x, p.y, yaw, msg.twist.twist.linear.x,
+                        msg.twist.twist.angular.z, msg.header.frame_id or "odom",
+                        msg.child_frame_id or "base_footprint",
+                        cov if len(cov) == 36 and any(cov) else None)
+
+    def _to_bumper(self, event: BumperEvent):
+        return self._bumper_class(bumper=int(event.bumper), state=int(event.state))
+
+    def _from_bumper(self, msg) -> BumperEvent:
+        return BumperEvent(self._rospy.get_rostime().to_sec(), Bumper(msg.bumper),
+                           BumperState(msg.state))
+
+    def _to_twist(self, cmd: Twist):
+        m = self._m["geometry"].Twist()
+        m.linear.x, m.angular.z = cmd.linear_x, cmd.angular_z
+        return m
+
+    @staticmethod
+    def _from_twist(msg) -> Twist:
+        return Twist(float(msg.linear.x), float(msg.angular.z))
+
+    def _to_map(self, grid):
+        m = self._m["nav"].OccupancyGrid()
+        m.header = self._header(grid.stamp, grid.frame_id)
+        m.info.map_load_time = m.header.stamp
+        m.info.resolution = grid.resolution
+        m.info.height, m.info.width = grid.data.shape
+        m.info.origin.position.x, m.info.origin.position.y = grid.origin_x, grid.origin_y
+        m.info.origin.orientation.w = 1.0
+        m.data = np.asarray(grid.data, np.int8).ravel().tolist()
+        return m
+
+    def _to_tf(self, transforms: list[Transform]):
+        geometry = self._m["geometry"]
+        out = []
+        for t in transforms:
+            ts = geometry.TransformStamped(header=self._header(t.stamp, t.parent),
+                                           child_frame_id=t.child)
+            ts.transform.translation.x, ts.transform.translation.y = t.x, t.y
+            ts.transform.translation.z = t.z
+            ts.transform.rotation.z = math.sin(t.yaw / 2)
+            ts.transform.rotation.w = math.cos(t.yaw / 2)
+            out.append(ts)
+        return self._m["tf2"].TFMessage(transforms=out)
+
+    def _to_clock(self, t: float):
+        return self._m["rosgraph"].Clock(clock=self._time(t))
