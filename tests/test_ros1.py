@@ -185,3 +185,13 @@ def test_faketime_runs_a_nodes_wall_clock_at_the_rate():
     assert done.returncode == 0, done.stderr
     assert float(done.stdout) >= 5.0  # five seconds on the node's own clock...
     assert real < 4.0  # ...took about half a second of real time, never five
+
+
+def test_no_ros_installed_is_one_line_saying_what_to_install(monkeypatch, tmp_path, capsys):
+    from turtlescout.cli import main
+
+    monkeypatch.setitem(sys.modules, "rospy", None)  # as on a machine without ROS 1
+    assert main(["ros", "sim", "--out", str(tmp_path / "run"), "--quiet"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "apt-get install python3-rospy" in err[0]
+    assert not (tmp_path / "run").exists()

@@ -98,6 +98,7 @@ def cmd_sim(args) -> int:
     from turtlescout.commands.run import (
         check_contest_flags,
         contest_observers,
+        progress_bar,
         report_result,
         run_world,
     )
@@ -131,10 +132,16 @@ def cmd_sim(args) -> int:
             graph, TOPICS[args.ros], lockstep=rate is None, publish_map=not args.no_map,
             node=node, wait_for_node_s=CONNECT_TIMEOUT_S if node else None)
         controller.label = f"ros{args.ros} node" + (f" ({node.describe()})" if node else "")
-        result = play(world, controller, args.mapper, seed=args.seed,
-                      time_limit_s=args.time_limit, odometry_noise=args.odometry_noise,
-                      scan_noise_std=args.scan_noise, governor=args.governor, out=out,
-                      observers=observers)
+        bar = None if args.quiet else progress_bar(args.time_limit)
+        result = None
+        try:
+            result = play(world, controller, args.mapper, seed=args.seed,
+                          time_limit_s=args.time_limit, odometry_noise=args.odometry_noise,
+                          scan_noise_std=args.scan_noise, governor=args.governor, out=out,
+                          observers=observers, progress=bar.update if bar else None)
+        finally:
+            if bar:
+                bar.close(result.record.sim_time_s if result else None)
     finally:
         if node is not None:
             node.stop()

@@ -156,7 +156,7 @@ def cmd_run(args) -> int:
         check_controller(args.controller)
     out = check_contest_flags(args)
     observers = contest_observers(args, out)
-    bar = None if args.quiet else _progress_bar(args.time_limit)
+    bar = None if args.quiet else progress_bar(args.time_limit)
     result = None
     try:
         result = play(
@@ -232,7 +232,7 @@ def _print_summary(m: dict, out: Path) -> None:
     print(f"report: {out / 'report.png'}")
 
 
-class _progress_bar:
+class progress_bar:
     """A tqdm bar over simulated seconds with coverage and real-time factor."""
 
     def __init__(self, total_s: float):
