@@ -24,16 +24,19 @@ rosN node
     plays) in the worker's own process.
 rosN drive
     ``turtlescout ros sim --rate max`` and ``turtlescout ros drive --controller wander
-    --mapper odometry --governor off`` as two processes (``--no-drive`` skips it).
+    --mapper odometry --governor off`` as two processes (``--no-drive`` skips it);
+    RTF from the sim's ``--json`` metrics, its start-up from the sim's "waiting for a
+    node" line (when ``ros drive`` is launched) to its "a node joined" line.
 
 Columns: "RTF" is sim seconds over the contest's wall seconds, without the node's
-start-up (the time ``reset`` waits for the node to join, given separately); "RTF
-all" is ``metrics["realtime_factor"]``, which includes it. Latency is
-``controller.latencies_s``: wall time from publishing a scan to the node's next
-command, median and 95th percentile over every step of every repeat ("lockstep
-misses" counts scans the node did not answer within LOCKSTEP_WAIT_S). The ratio is
-the baseline's RTF (same interpreter, same repeat count) over the row's RTF. The
-target, per ROS row: >= 10x real time with a trivial node.
+start-up (the time ``reset`` waits for the node to join, given separately as
+"start-up s", from launching the node); "RTF all" is ``metrics["realtime_factor"]``,
+which includes it. Latencies, in ms, median and 95th percentile over every step of
+every repeat: ``controller.latencies_s``, from the /scan publish call to the
+arrival of the node's next command. "misses" counts steps without a latency sample
+(no command within LOCKSTEP_WAIT_S). The ratio is the baseline's RTF (same
+interpreter) over the row's. RTFs are medians over repeats. The target, per ROS
+row: >= 10x real time with a trivial node.
 
 ROS 1 gets a private ``rosmaster --core`` on a free loopback port (ROS_HOME and
 ROS_LOG_DIR in a temporary folder), stopped at the end; ROS 2 gets a pid-based
@@ -408,9 +411,10 @@ def summarize(name: str, runs: list[dict], base: dict | None) -> dict:
     starts = [r["startup_s"] for r in good if r.get("startup_s") is not None]
     row["startup"] = statistics.median(starts) if starts else None
     lat = [x for r in good for x in r.get("latencies_s", [])]
-    if lat:
-        row["p50"] = 1e3 * statistics.median(lat)
-        row["p95"] = 1e3 * statistics.quantiles(lat, n=100, method="inclusive")[94]
+    if len(lat) >= 2:
+        row["lat50"] = 1e3 * statistics.median(lat)
+        row["lat95"] = 1e3 * statistics.quantiles(lat, n=100, method="inclusive")[94]
+    if any("latencies_s" in r for r in good):
         row["misses"] = sum(r["steps"] - len(r["latencies_s"]) for r in good)
     if base is not None and base.get("rtf"):
         row["ratio"] = base["rtf"] / row["rtf"]
@@ -420,8 +424,9 @@ def summarize(name: str, runs: list[dict], base: dict | None) -> dict:
 def print_table(rows: list[dict], pythons: dict[str, str], args) -> None:
     print(f"\nROS bridge cost: arena {args.arena_seed}, {MAPPER}, {args.time_limit:g} s sim "
           f"per contest, {args.repeats} repeat(s), {os.cpu_count()} CPUs")
-    head = (f"{'row':<16}{'RTF':>8}{'RTF all':>9}{'wall s':>8}{'start-up s':>12}"
-            f"{'lat p50 ms':>12}{'lat p95 ms':>12}{'misses':>8}{'base/bridge':>13}  target")
+    head = (f"{'row':<16}{'RTF':>8}{'RTF all':>9}{'wall s':>8}{'start-up s':>11}"
+            f"{'lat p50':>9}{'lat p95':>9}{'misses':>8}"
+            f"{'base/bridge':>13}  target")
     print(head)
     print("-" * len(head))
     for row in rows:
@@ -435,13 +440,14 @@ def print_table(rows: list[dict], pythons: dict[str, str], args) -> None:
             verdict += f" ({row['runs'] - row['ok']} of {row['runs']} failed)"
         print(f"{row['name']:<16}{fmt(row['rtf'], '.1f', 'x'):>8}"
               f"{fmt(row['rtf_all'], '.1f', 'x'):>9}{fmt(row['wall'], '.1f'):>8}"
-              f"{fmt(row.get('startup'), '.2f'):>12}{fmt(row.get('p50'), '.2f'):>12}"
-              f"{fmt(row.get('p95'), '.2f'):>12}{fmt(row.get('misses'), 'd'):>8}"
+              f"{fmt(row.get('startup'), '.2f'):>11}{fmt(row.get('lat50'), '.3f'):>9}"
+              f"{fmt(row.get('lat95'), '.3f'):>9}{fmt(row.get('misses'), 'd'):>8}"
               f"{fmt(row.get('ratio'), '.2f', 'x'):>13}  {verdict}")
+    print("lat: ms from publishing a /scan to the node's next command (controller.latencies_s)")
     print(f"target >= {TARGET_RTF:.0f}x real time with a trivial node (PASS/FAIL on RTF, "
           "the contest without the node's start-up)")
     for gen, python in pythons.items():
-        print(f"ros {gen} rows ran with {python}")
+        print(f"baseline (ros{gen}) and the ros{gen} rows ran with {python}")
 
 
 def main() -> None:

@@ -168,7 +168,7 @@ def cmd_drive(args) -> int:
     config = RunConfig(world=None, controller=args.controller, mapper=args.mapper,
                        time_limit_s=args.time_limit, seed=args.seed, governor=args.governor)
     check_settings(config)
-    graph = connect(args.ros, "turtlescout_drive", use_sim_time=True)
+    graph = connect(args.ros, "turtlescout_drive")  # its clock: the messages' stamps
     try:
         info = ControllerInfo(args.seed, args.time_limit, 1.0 / tb.CONTROL_RATE_HZ,
                               args.governor)

@@ -61,6 +61,8 @@ class DriveNode:
 
     def _on_bumper(self, event: BumperEvent) -> None:
         with self._lock:
+            if self._odom is not None:  # the message has no stamp: the robot's time, then
+                event = replace(event, stamp=self._odom.stamp)
             pressed = event.state == BumperState.PRESSED
             self._bumpers = replace(self._bumpers, **{_FIELD[event.bumper]: pressed})
             self._events.append(event)

@@ -205,15 +205,15 @@ class RosNodeController:
             pub["map"](obs.map)
             self._next_map += MAP_PERIOD_S
         seen = self.commands.count
+        with self._arrived:
+            self._clock = obs.time
+        sent = time.perf_counter()
         new_scan = obs.scan is not None and obs.scan.stamp != self._last_scan_stamp
         if new_scan:
             self._last_scan_stamp = obs.scan.stamp
             pub["scan"](obs.scan)
-        with self._arrived:
-            self._clock = obs.time
         pub["clock"](obs.time)
         if self.lockstep:
-            sent = time.perf_counter()
             with self._arrived:
                 answered = self._arrived.wait_for(lambda: self.commands.count > seen,
                                                   LOCKSTEP_WAIT_S)

@@ -1,0 +1,213 @@
+"""The bridge's logic without ROS: the sim side and the drive side on an in-memory graph."""
+
+import threading
+import time
+
+import numpy as np
+import pytest
+
+from turtlescout import turtlebot2 as tb
+from turtlescout.msgs import (
+    Bumper,
+    BumperEvent,
+    BumperState,
+    BumperStates,
+    LaserScan,
+    Observation,
+    Odometry,
+    Twist,
+)
+from turtlescout.robot.controllers.base import ControllerInfo
+from turtlescout.robot.mapping.base import make_mapper
+from turtlescout.robot.stack import RobotStack
+from turtlescout.ros.drive_node import DriveNode
+from turtlescout.ros.sim_node import NodeFailed, RosNodeController
+from turtlescout.ros.topics import TOPICS
+
+
+class MemoryGraph:
+    """A RosGraph in memory: what was published, and a hand to deliver messages."""
+
+    def __init__(self):
+        self.published: list[tuple[str, object]] = []
+        self.callbacks: dict[str, list] = {}
+        self.on_publish = None  # called as on_publish(topic, value), e.g. a fake node
+
+    def advertise(self, topic, kind, latch=False):
+        def publish(value):
+            self.published.append((topic, value))
+            if self.on_publish:
+                self.on_publish(topic, value)
+        return publish
+
+    def subscribe(self, topic, kind, callback):
+        self.callbacks.setdefault(topic, []).append(callback)
+
+    def deliver(self, topic, value):
+        for callback in self.callbacks.get(topic, []):
+            callback(value)
+
+    def peers(self, topic):
+        return 1
+
+    def ok(self):
+        return True
+
+    def close(self):
+        pass
+
+    def topics(self):
+        return [topic for topic, _ in self.published]
+
+
+def scan(stamp, front=3.0):
+    ranges = np.full(tb.SCAN_BEAMS, front)
+    return LaserScan(stamp, tb.SCAN_ANGLE_MIN, tb.SCAN_ANGLE_MAX, tb.SCAN_ANGLE_INCREMENT,
+                     tb.SCAN_RANGE_MIN, tb.SCAN_RANGE_MAX, ranges)
+
+
+def observation(t, events=(), new_scan=True):
+    return Observation(t, scan(t if new_scan else 0.0), BumperStates(events=tuple(events)),
+                       Odometry(t, 0.1 * t, 0.0, 0.0))
+
+
+def sim_controller(graph, **kw):
+    controller = RosNodeController(graph, TOPICS["1"], announce=lambda line: None, **kw)
+    controller.reset(ControllerInfo(0, 60.0))
+    return controller
+
+
+def test_each_step_publishes_the_robot_and_answers_with_the_nodes_command():
+    graph = MemoryGraph()
+    controller = sim_controller(graph)
+    press = BumperEvent(0.1, Bumper.CENTER, BumperState.PRESSED)
+    assert controller.step(observation(0.0)) == Twist()  # no command yet: stand still
+    graph.deliver("/cmd_vel_mux/input/teleop", Twist(0.2, 0.1))
+    graph.published.clear()
+    assert controller.step(observation(0.1, [press])) == Twist(0.2, 0.1)
+    assert graph.topics() == ["/odom", "/tf", "/mobile_base/events/bumper", "/scan", "/clock"]
+    assert dict(graph.published)["/clock"] == 0.1
+    assert dict(graph.published)["/mobile_base/events/bumper"] == press
+    frames = [(t.parent, t.child) for t in dict(graph.published)["/tf"]]
+    assert frames == [("odom", "base_footprint"), ("base_footprint", "base_link"),
+                      ("base_link", "camera_depth_frame")]
+
+
+def test_a_repeated_scan_is_not_published_again():
+    graph = MemoryGraph()
+    controller = sim_controller(graph)
+    controller.step(observation(0.0))
+    controller.step(Observation(0.1, scan(0.0), BumperStates(), Odometry(0.1, 0, 0, 0)))
+    assert graph.topics().count("/scan") == 1  # the same scan again is not news
+
+
+def test_the_kobuki_stops_0_6_s_after_the_last_command():
+    graph = MemoryGraph()
+    controller = sim_controller(graph)
+    controller.step(observation(0.0))
+    graph.deliver("/mobile_base/commands/velocity", Twist(0.2, 0.0))  # the other input
+    assert controller.step(observation(0.5)) == Twist(0.2, 0.0)
+    assert controller.step(observation(0.5 + tb.CMD_TIMEOUT_S + 0.05)) == Twist()
+
+
+def test_lockstep_waits_for_the_nodes_answer_to_the_scan():
+    graph = MemoryGraph()
+    controller = sim_controller(graph, lockstep=True)
+
+    def node(topic, value):  # answers each /scan from another thread, a little later
+        if topic == "/scan":
+            threading.Timer(0.02, graph.deliver,
+                            ("/cmd_vel_mux/input/teleop", Twist(value.stamp, 0.0))).start()
+
+    graph.on_publish = node
+    for k in range(5):
+        t = 0.1 * k
+        assert controller.step(observation(t)) == Twist(t, 0.0)  # the answer to this scan
+    assert len(controller.latencies_s) == 5 and min(controller.latencies_s) > 0
+
+
+class ExitedNode:
+    def __init__(self, code):
+        self.code = code
+
+    def exit_code(self):
+        return self.code
+
+    def describe(self):
+        return "./contest1"
+
+
+def test_a_node_that_fails_ends_the_run_and_one_that_finishes_leaves_the_robot_standing():
+    graph = MemoryGraph()
+    controller = sim_controller(graph)
+    controller.node = ExitedNode(3)
+    with pytest.raises(NodeFailed, match=r"\./contest1\) exited with code 3"):
+        controller.step(observation(0.0))
+    controller = sim_controller(graph)
+    graph.deliver("/cmd_vel_mux/input/teleop", Twist(0.2, 0.0))
+    controller.node = ExitedNode(0)
+    assert controller.step(observation(0.1)) == Twist()
+    assert controller.state == "node-finished"
+
+
+def test_a_node_that_never_joins_is_an_error():
+    class Nobody(MemoryGraph):
+        def peers(self, topic):
+            return 0
+
+    controller = RosNodeController(Nobody(), TOPICS["1"], wait_for_node_s=0.1,
+                                   announce=lambda line: None)
+    started = time.monotonic()
+    with pytest.raises(NodeFailed, match="no node joined"):
+        controller.reset(ControllerInfo(0, 60.0))
+    assert time.monotonic() - started < 10
+
+
+class Recording:
+    """A controller that keeps what it saw and drives forward."""
+
+    def __init__(self):
+        self.seen = []
+
+    def reset(self, info):
+        pass
+
+    def step(self, obs):
+        self.seen.append(obs)
+        return Twist(0.5, 0.0)
+
+
+def drive(time_limit_s=5.0, governor=False):
+    graph = MemoryGraph()
+    controller = Recording()
+    stack = RobotStack(controller, make_mapper("odometry"), ControllerInfo(0, time_limit_s),
+                       governor)
+    return graph, controller, DriveNode(graph, TOPICS["1"], stack)
+
+
+def test_drive_answers_each_scan_through_the_stack():
+    graph, controller, _ = drive()
+    graph.deliver("/scan", scan(10.0))  # before any odometry: nothing to map against
+    assert graph.published == []
+    graph.deliver("/odom", Odometry(10.0, 0.0, 0.0, 0.0))
+    graph.deliver("/mobile_base/events/bumper",
+                  BumperEvent(0.0, Bumper.LEFT, BumperState.PRESSED))
+    graph.deliver("/scan", scan(10.1))
+    graph.deliver("/scan", scan(10.2))
+    assert graph.published == [("/cmd_vel_mux/input/teleop", Twist(0.5, 0.0))] * 2
+    first, second = controller.seen
+    assert first.time == 0.0 and second.time == pytest.approx(0.1)  # from the first scan
+    assert first.bumpers.left and [e.bumper for e in first.bumpers.events] == [Bumper.LEFT]
+    assert first.bumpers.events[0].stamp == 10.0  # the robot's time, not the transport's
+    assert second.bumpers.left and second.bumpers.events == ()  # still pressed, no news
+
+
+def test_drive_holds_the_command_to_the_governor_and_stops_at_the_time_limit():
+    graph, _, node = drive(time_limit_s=1.0, governor=None)  # None: the default governor
+    graph.deliver("/odom", Odometry(0.0, 0.0, 0.0, 0.0))
+    graph.deliver("/scan", scan(0.0))
+    (_, cmd), = graph.published
+    assert 0 < cmd.linear_x <= tb.MAX_SPEED  # 0.5 m/s asked
+    graph.deliver("/scan", scan(1.0))
+    assert graph.published[-1] == ("/cmd_vel_mux/input/teleop", Twist())
+    assert node.finished.is_set()
