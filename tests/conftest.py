@@ -123,6 +123,20 @@ def outputs():
 
 
 @pytest.fixture
+def brick_world(tmp_path):
+    """A world file: a 4 x 4 m room with a low brick wall (invisible to the scan) 1 m
+    ahead of the start."""
+    from turtlescout.world.files import save_world
+    from turtlescout.world.model import Pose2D, World
+
+    world = World(name="brick", obstacles=(*walls(4, 4), box(1.3, 0, 0.2, 2.0, h=0.1,
+                                                             name="bricks")),
+                  start=Pose2D(0, 0, 0))
+    save_world(world, tmp_path / "brick.yaml")
+    return tmp_path / "brick.yaml"
+
+
+@pytest.fixture
 def rooms():
     """``box``, ``walls``, ``Recorder`` and ``explore``: hand-built arenas and runs."""
     return SimpleNamespace(box=box, walls=walls, Recorder=Recorder, explore=explore)

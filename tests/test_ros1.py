@@ -11,9 +11,6 @@ from pathlib import Path
 
 import pytest
 
-from turtlescout.world.files import save_world
-from turtlescout.world.model import Pose2D, World
-
 TESTS = Path(__file__).parent
 ROSPY_NODE = TESTS / "ros_nodes" / "rospy_node.py"
 
@@ -29,17 +26,6 @@ def ros(ros1_env, rospy_available):
 
     run.env = env
     return run
-
-
-@pytest.fixture
-def brick_world(tmp_path, rooms):
-    """A 4 x 4 m room with a low brick wall (invisible to the scan) 1 m ahead."""
-    world = World(name="brick", obstacles=(*rooms.walls(4, 4),
-                                           rooms.box(1.3, 0, 0.2, 2.0, h=0.1, name="bricks")),
-                  start=Pose2D(0, 0, 0))
-    path = tmp_path / "brick.yaml"
-    save_world(world, path)
-    return path
 
 
 def _metrics(out: Path) -> dict:

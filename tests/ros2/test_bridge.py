@@ -9,25 +9,12 @@ from pathlib import Path
 
 import pytest
 
-from turtlescout.world.files import save_world
-from turtlescout.world.model import Pose2D, World
-
 RCLPY_NODE = Path(__file__).parents[1] / "ros_nodes" / "rclpy_node.py"
 pytestmark = pytest.mark.filterwarnings("ignore:module 'sre_:DeprecationWarning")
 
 
 def turtlescout(*args):
     return [sys.executable, "-m", "turtlescout.cli", *map(str, args)]
-
-
-@pytest.fixture
-def brick_world(tmp_path, rooms):
-    """A 4 x 4 m room with a low brick wall (invisible to the scan) 1 m ahead."""
-    world = World(name="brick", obstacles=(*rooms.walls(4, 4),
-                                           rooms.box(1.3, 0, 0.2, 2.0, h=0.1, name="bricks")),
-                  start=Pose2D(0, 0, 0))
-    save_world(world, tmp_path / "brick.yaml")
-    return tmp_path / "brick.yaml"
 
 
 def test_rclpy_node_drives_the_sim_and_feels_the_bumper(ros_env, brick_world, tmp_path,

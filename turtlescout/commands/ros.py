@@ -3,7 +3,6 @@ the ``kobuki_msgs`` package for a team's catkin workspace."""
 
 from __future__ import annotations
 
-import math
 import sys
 import time
 from pathlib import Path
@@ -79,19 +78,6 @@ def _add_ros_argument(parser) -> None:
                         help="ROS generation (default 1: rospy, Noetic-era topics)")
 
 
-def parse_rate(text: str) -> float | None:
-    """``--rate``: a positive factor, or ``max`` (None: lockstep, as fast as it goes)."""
-    if text.strip().lower() == "max":
-        return None
-    try:
-        value = float(text)
-    except ValueError:
-        value = math.nan
-    if not (math.isfinite(value) and 1e-3 <= value <= 1e4):
-        raise InputError(f"--rate: expected a factor from 0.001 to 10000 or 'max', got {text!r}")
-    return value
-
-
 def cmd_sim(args) -> int:
     """Play a contest driven by a ROS node; the exit code is ``run``'s."""
     from turtlescout.api import play
@@ -102,7 +88,7 @@ def cmd_sim(args) -> int:
         report_result,
         run_world,
     )
-    from turtlescout.outputs.live import Pacer
+    from turtlescout.outputs.live import Pacer, parse_speed
     from turtlescout.ros.graph import connect
     from turtlescout.ros.sim_node import (
         CONNECT_TIMEOUT_S,
@@ -113,7 +99,8 @@ def cmd_sim(args) -> int:
     from turtlescout.ros.topics import TOPICS
 
     world = run_world(args)
-    rate = parse_rate(args.rate)
+    with for_flag("--rate"):
+        rate = parse_speed(args.rate)  # None: max, in lockstep
     env = None
     if args.faketime:
         if not args.node:

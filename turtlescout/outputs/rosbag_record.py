@@ -64,6 +64,7 @@ import numpy as np
 from turtlescout import turtlebot2 as tb
 from turtlescout.errors import InputError
 from turtlescout.geometry import Pose2D
+from turtlescout.ros.kobuki import bumper_event_text
 from turtlescout.ros.topics import ODOM_FRAME, TOPICS, Transform, robot_transforms
 
 if TYPE_CHECKING:
@@ -83,26 +84,6 @@ ROS2_BAG_VERSION = 8  # metadata.yaml v8: QoS as a string (v9 makes it a YAML li
 # The files a rosbag2 folder holds: one already there is replaced, anything else refused.
 ROS2_BAG_FILES = (".mcap", ".db3", ".zstd")
 
-# kobuki_msgs/msg/BumperEvent.msg, verbatim (ROS 2's kobuki_ros_interfaces has the same
-# constants and fields). Its ROS 1 md5sum is ffe360cd50f14f9251d9844083e72ac5.
-BUMPER_EVENT_MSG = """\
-# Provides a bumper event.
-# This message is generated whenever a particular bumper is pressed or released.
-# Note that, despite bumper field on SensorState messages, state field is not a
-# bitmask, but the new state of a single sensor.
-
-# bumper
-uint8 LEFT   = 0
-uint8 CENTER = 1
-uint8 RIGHT  = 2
-
-# state
-uint8 RELEASED = 0
-uint8 PRESSED  = 1
-
-uint8 bumper
-uint8 state
-"""
 # tf2_msgs/msg/TFMessage.msg (the Noetic typestore of rosbags lacks tf2_msgs).
 TF_MESSAGE_MSG = "geometry_msgs/TransformStamped[] transforms\n"
 
@@ -233,7 +214,7 @@ def make_typestore(fmt: str):
     from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
     store = get_typestore(Stores.ROS1_NOETIC if fmt == ROS1 else Stores.ROS2_JAZZY)
-    types = get_types_from_msg(BUMPER_EVENT_MSG, BUMPER_TYPE[fmt])
+    types = get_types_from_msg(bumper_event_text(), BUMPER_TYPE[fmt])
     if "tf2_msgs/msg/TFMessage" not in store.fielddefs:
         types.update(get_types_from_msg(TF_MESSAGE_MSG, "tf2_msgs/msg/TFMessage"))
     store.register(types)
@@ -258,7 +239,7 @@ class RosMessages:
     def msgdef(self, msgtype: str) -> tuple[str, str]:
         """``(definition, md5sum)`` of a ROS 1 type; BumperEvent's is the verbatim .msg."""
         text, md5 = self.store.generate_msgdef(msgtype)
-        return (BUMPER_EVENT_MSG if msgtype == BUMPER_TYPE[ROS1] else text), md5
+        return (bumper_event_text() if msgtype == BUMPER_TYPE[ROS1] else text), md5
 
     def time(self, t: float):
         n = ros_ns(t)

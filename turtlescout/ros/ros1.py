@@ -14,6 +14,7 @@ from typing import Any
 import numpy as np
 
 from turtlescout.msgs import Bumper, BumperEvent, BumperState, LaserScan, Odometry, Twist
+from turtlescout.ros.convert import fill_odometry, odometry_from_ros, scan_from_ros
 from turtlescout.ros.graph import RosUnavailable
 from turtlescout.ros.topics import Transform
 
@@ -125,36 +126,18 @@ class Ros1Graph:
             range_max=scan.range_max, ranges=np.asarray(scan.ranges, np.float32).tolist(),
             intensities=[])
 
-    @staticmethod
-    def _from_scan(msg) -> LaserScan:
-        ranges = np.asarray(msg.ranges, float)
-        ranges[~np.isfinite(ranges)] = np.nan  # turtlescout's contract: invalid is NaN
-        ranges.flags.writeable = False
-        return LaserScan(msg.header.stamp.to_sec(), msg.angle_min, msg.angle_max,
-                         msg.angle_increment, msg.range_min, msg.range_max, ranges,
-                         msg.header.frame_id or "camera_depth_frame")
+    def _from_scan(self, msg) -> LaserScan:
+        return scan_from_ros(msg, msg.header.stamp.to_sec())
 
     def _to_odom(self, odom: Odometry):
-        m = self._m["nav"].Odometry()
+        m = fill_odometry(self._m["nav"].Odometry(), odom)
         m.header = self._header(odom.stamp, odom.frame_id)
-        m.child_frame_id = odom.child_frame_id
-        p = m.pose.pose
-        p.position.x, p.position.y = odom.x, odom.y
-        p.orientation.z, p.orientation.w = math.sin(odom.yaw / 2), math.cos(odom.yaw / 2)
         if odom.pose_covariance is not None:
             m.pose.covariance = list(odom.pose_covariance)
-        m.twist.twist.linear.x, m.twist.twist.angular.z = odom.linear_x, odom.angular_z
         return m
 
-    @staticmethod
-    def _from_odom(msg) -> Odometry:
-        p, q = msg.pose.pose.position, msg.pose.pose.orientation
-        yaw = math.atan2(2 * (q.w * q.z + q.x * q.y), 1 - 2 * (q.y * q.y + q.z * q.z))
-        cov = tuple(float(v) for v in msg.pose.covariance)
-        return Odometry(msg.header.stamp.to_sec(), p.x, p.y, yaw, msg.twist.twist.linear.x,
-                        msg.twist.twist.angular.z, msg.header.frame_id or "odom",
-                        msg.child_frame_id or "base_footprint",
-                        cov if len(cov) == 36 and any(cov) else None)
+    def _from_odom(self, msg) -> Odometry:
+        return odometry_from_ros(msg, msg.header.stamp.to_sec())
 
     def _to_bumper(self, event: BumperEvent):
         return self._bumper_class(bumper=int(event.bumper), state=int(event.state))

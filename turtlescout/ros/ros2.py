@@ -42,6 +42,7 @@ from turtlescout.msgs import (
     Odometry,
     Twist,
 )
+from turtlescout.ros.convert import fill_odometry, odometry_from_ros, scan_from_ros
 from turtlescout.ros.graph import KINDS, RosUnavailable
 
 INSTALL_HINT = "ROS 2 not found for this Python: pip install 'turtlescout[ros2]'"
@@ -334,35 +335,17 @@ class Ros2Graph:
             ranges=array.array("f", np.asarray(scan.ranges, np.float32).tobytes()))
 
     def _from_scan(self, msg) -> LaserScan:
-        ranges = np.asarray(msg.ranges, float)
-        ranges[~np.isfinite(ranges)] = np.nan  # turtlescout's contract: invalid is NaN
-        ranges.flags.writeable = False
-        return LaserScan(self._seconds(msg.header.stamp), msg.angle_min, msg.angle_max,
-                         msg.angle_increment, msg.range_min, msg.range_max, ranges,
-                         msg.header.frame_id or "camera_depth_frame")
+        return scan_from_ros(msg, self._seconds(msg.header.stamp))
 
     def _to_odom(self, odom: Odometry):
-        m = self._m["nav"].Odometry()
+        m = fill_odometry(self._m["nav"].Odometry(), odom)
         m.header = self._header(odom.stamp, odom.frame_id)
-        m.child_frame_id = odom.child_frame_id
-        p = m.pose.pose
-        p.position.x, p.position.y = float(odom.x), float(odom.y)
-        p.orientation.z = math.sin(odom.yaw / 2)
-        p.orientation.w = math.cos(odom.yaw / 2)
         if odom.pose_covariance is not None:
             m.pose.covariance = np.asarray(odom.pose_covariance, np.float64)
-        m.twist.twist.linear.x = float(odom.linear_x)
-        m.twist.twist.angular.z = float(odom.angular_z)
         return m
 
     def _from_odom(self, msg) -> Odometry:
-        p, q = msg.pose.pose.position, msg.pose.pose.orientation
-        yaw = math.atan2(2 * (q.w * q.z + q.x * q.y), 1 - 2 * (q.y * q.y + q.z * q.z))
-        cov = tuple(float(v) for v in msg.pose.covariance)
-        return Odometry(self._seconds(msg.header.stamp), p.x, p.y, yaw,
-                        msg.twist.twist.linear.x, msg.twist.twist.angular.z,
-                        msg.header.frame_id or "odom", msg.child_frame_id or "base_footprint",
-                        cov if len(cov) == 36 and any(cov) else None)
+        return odometry_from_ros(msg, self._seconds(msg.header.stamp))
 
     def _to_bumper(self, event: BumperEvent):
         return self._m["std"].UInt8MultiArray(data=[int(event.bumper), int(event.state)])

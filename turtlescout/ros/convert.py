@@ -1,0 +1,42 @@
+"""Field conversions both ROS generations share: their LaserScan and Odometry messages
+have the same fields, only their stamps differ (the caller converts those)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from turtlescout.msgs import LaserScan, Odometry
+
+
+def scan_from_ros(msg, stamp: float) -> LaserScan:
+    """A ``sensor_msgs/LaserScan`` as turtlescout's, invalid ranges (inf too) as NaN."""
+    ranges = np.asarray(msg.ranges, float)
+    ranges[~np.isfinite(ranges)] = np.nan
+    ranges.flags.writeable = False
+    return LaserScan(stamp, msg.angle_min, msg.angle_max, msg.angle_increment,
+                     msg.range_min, msg.range_max, ranges,
+                     msg.header.frame_id or "camera_depth_frame")
+
+
+def odometry_from_ros(msg, stamp: float) -> Odometry:
+    """A ``nav_msgs/Odometry`` as turtlescout's (an all-zero covariance: unknown)."""
+    p, q = msg.pose.pose.position, msg.pose.pose.orientation
+    yaw = math.atan2(2 * (q.w * q.z + q.x * q.y), 1 - 2 * (q.y * q.y + q.z * q.z))
+    cov = tuple(float(v) for v in msg.pose.covariance)
+    return Odometry(stamp, p.x, p.y, yaw, msg.twist.twist.linear.x, msg.twist.twist.angular.z,
+                    msg.header.frame_id or "odom", msg.child_frame_id or "base_footprint",
+                    cov if len(cov) == 36 and any(cov) else None)
+
+
+def fill_odometry(msg, odom: Odometry):
+    """Set ``msg``'s child frame, pose and twist from ``odom`` (not its header, nor its
+    covariance, whose sequence type each generation has its own)."""
+    msg.child_frame_id = odom.child_frame_id
+    p = msg.pose.pose
+    p.position.x, p.position.y = float(odom.x), float(odom.y)
+    p.orientation.z, p.orientation.w = math.sin(odom.yaw / 2), math.cos(odom.yaw / 2)
+    msg.twist.twist.linear.x = float(odom.linear_x)
+    msg.twist.twist.angular.z = float(odom.angular_z)
+    return msg
