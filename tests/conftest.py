@@ -17,7 +17,12 @@ from types import SimpleNamespace
 
 import pytest
 import websockets
-from ros_fixtures import contest_node, ros1_env, rospy_available  # noqa: F401 - ROS fixtures
+from ros_fixtures import (  # noqa: F401 - fixtures of the ROS tests
+    contest_node,
+    ros1_env,
+    rospy_available,
+    underlay_node,
+)
 
 from turtlescout.world.model import Obstacle
 

@@ -312,3 +312,21 @@ def contest_node(tmp_path_factory):
         skip_or_fail(f"cannot build the C++ contest node: {reason}")
     workspace = tmp_path_factory.mktemp("catkin_ws")
     return workspace, build_contest_node(workspace)
+
+
+@pytest.fixture(scope="session")
+def underlay_node(tmp_path_factory):
+    """The C++ contest node built as the README tells a team to (see
+    :func:`ros_nodes.build.build_on_underlay`): kobuki_msgs installed in
+    ``ROOT/kobuki_ws``, the node without ``add_dependencies`` in ``ROOT/catkin_ws``
+    on top of it, once per session: ``(ROOT, BuiltNode)``."""
+    from ros_nodes.build import build_on_underlay, catkin_unavailable_reason
+
+    reason = catkin_unavailable_reason()
+    if reason:
+        skip_or_fail(f"cannot build the C++ contest node on a kobuki_msgs underlay: {reason}")
+    root = tmp_path_factory.mktemp("underlay")
+    started = time.monotonic()
+    built = build_on_underlay(root)
+    print(f"built kobuki_ws and catkin_ws in {time.monotonic() - started:.1f} s")
+    return root, built

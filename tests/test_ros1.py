@@ -181,3 +181,32 @@ def test_no_ros_installed_is_one_line_saying_what_to_install(monkeypatch, tmp_pa
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "apt-get install python3-rospy" in err[0]
     assert not (tmp_path / "run").exists()
+
+
+# --- a team's package on a kobuki_msgs underlay, as the README builds it ------------
+
+
+def test_node_built_on_a_kobuki_msgs_underlay_runs_with_rosrun(ros, underlay_node, brick_world,
+                                                              tmp_path, outputs):
+    root, built = underlay_node
+    # The overlay holds the node only; kobuki_msgs comes from the underlay's install space.
+    assert not (root / "catkin_ws" / "src" / "kobuki_msgs").exists()
+    assert "add_dependencies" not in (
+        root / "catkin_ws" / "src" / "contest_node" / "CMakeLists.txt").read_text()
+    assert (root / "kobuki_ws" / "install" / "include" / "kobuki_msgs" / "BumperEvent.h").is_file()
+    assert not (root / "catkin_ws" / "devel" / "include" / "kobuki_msgs").exists()
+    # devel/setup.bash chains the underlay: both workspaces are on the paths.
+    assert built.env["ROS_PACKAGE_PATH"].split(os.pathsep)[:2] == [
+        str(root / "catkin_ws" / "src"), str(root / "kobuki_ws" / "install" / "share")]
+    assert built.env["CMAKE_PREFIX_PATH"].split(os.pathsep)[:2] == [
+        str(root / "catkin_ws" / "devel"), str(root / "kobuki_ws" / "install")]
+
+    out = tmp_path / "run"
+    done = ros("ros", "sim", "--world", brick_world, "--time-limit", 30, "--rate", "max",
+               "--out", out, "--quiet", "--", "rosrun", "contest_node", "contest_node",
+               "_duration:=40", env={**ros.env, **built.env})
+    assert done.returncode == 0, done.stderr
+    assert "BUMPER 1 1" in done.stdout, done.stdout + done.stderr
+    m = outputs(out)
+    assert m["status"] == "completed" and m["sim_time_s"] == pytest.approx(30, abs=0.2)
+    assert m["path_length_m"] > 0.5

@@ -3,8 +3,11 @@
 ``build_contest_node(workspace)`` lays out a catkin workspace (``src/kobuki_msgs``
 from :func:`turtlescout.ros.kobuki.write_package`, ``src/contest_node`` copied from
 beside this file), runs ``catkin_make`` and returns the executable and the
-environment that ``devel/setup.bash`` adds. ``catkin_unavailable_reason()`` says why
-that cannot work here (``None`` when it can). Pure functions: tests import them.
+environment that ``devel/setup.bash`` adds. ``build_on_underlay(root)`` builds the
+same node as the README tells a team to: ``kobuki_msgs`` installed in a workspace of
+its own (``root/kobuki_ws``), the node (without ``add_dependencies``, as the course
+template has it) in ``root/catkin_ws`` on top of it. ``catkin_unavailable_reason()``
+says why that cannot work here (``None`` when it can). Pure functions: tests import them.
 
 What Debian's catkin needs: no ``CMAKE_PREFIX_PATH`` and no sourced setup file (the
 ROS packages live under ``/usr``, which CMake searches anyway), but a Python that
@@ -21,6 +24,7 @@ import glob
 import os
 import shutil
 import subprocess
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import NamedTuple
 
@@ -133,13 +137,16 @@ def _tail(text: str, lines: int = LOG_TAIL_LINES) -> str:
     return "\n".join(text.rstrip().splitlines()[-lines:])
 
 
-def setup_env(devel: Path) -> dict[str, str]:
-    """The variables that sourcing ``devel/setup.bash`` sets or changes.
+def setup_env(space: Path) -> dict[str, str]:
+    """The variables that sourcing ``space/setup.bash`` sets or changes.
 
     Parameters
     ----------
-    devel : Path
-        A catkin workspace's devel space.
+    space : Path
+        A catkin workspace's devel or install space (the folder holding
+        ``setup.bash``). A devel space's file chains the workspaces it was built on
+        (the ``CMAKE_PREFIX_PATH`` of its configure step), so its variables are the
+        combined ones.
 
     Returns
     -------
@@ -148,10 +155,10 @@ def setup_env(devel: Path) -> dict[str, str]:
         ``LD_LIBRARY_PATH``, ``PYTHONPATH``, ...), to merge into a copy of
         ``os.environ``. ``ROS_MASTER_URI`` is left out: the master's own env says it.
     """
-    script = f'source "{devel / "setup.bash"}" >/dev/null && env -0'
+    script = f'source "{space / "setup.bash"}" >/dev/null && env -0'
     proc = subprocess.run(["bash", "-c", script], capture_output=True, check=False)
     if proc.returncode != 0:
-        raise CatkinBuildError(f"{devel / 'setup.bash'}: could not be sourced\n"
+        raise CatkinBuildError(f"{space / 'setup.bash'}: could not be sourced\n"
                                + _tail(proc.stderr.decode("utf-8", "replace")))
     after = {}
     for item in proc.stdout.decode("utf-8", "replace").split("\0"):
@@ -163,6 +170,63 @@ def setup_env(devel: Path) -> dict[str, str]:
     ignore = {"_", "SHLVL", "PWD", "OLDPWD", "ROS_MASTER_URI"}
     return {k: v for k, v in after.items()
             if k not in ignore and not k.startswith("BASH_FUNC_") and os.environ.get(k) != v}
+
+
+def _catkin_make(workspace: Path, targets: Sequence[str] = (), timeout: float = BUILD_TIMEOUT,
+                 env: Mapping[str, str] | None = None) -> str:
+    """Run ``catkin_make [TARGETS] -j2 -DPYTHON_EXECUTABLE=...`` in ``workspace``.
+
+    Parameters
+    ----------
+    workspace : Path
+        The workspace folder (absolute), holding ``src/``.
+    targets : sequence of str
+        Make targets, e.g. ``("install",)``; none builds the devel space only.
+    timeout : float
+        Seconds ``catkin_make`` may take.
+    env : mapping of str to str, optional
+        Variables to add to ``os.environ`` for it (a sourced underlay's).
+
+    Returns
+    -------
+    str
+        Its output (also written to ``workspace/catkin_make.log``).
+
+    Raises
+    ------
+    CatkinBuildError
+        When it is not found, fails or times out; the message ends with the tail of
+        its output.
+    """
+    # catkin_make takes its base path from $PWD, not the process's cwd: say it.
+    command = ["catkin_make", *targets, "--directory", str(workspace), "-j2",
+               f"-DPYTHON_EXECUTABLE={catkin_python()}"]
+    name = " ".join(command[:1 + len(targets)])
+    try:
+        proc = subprocess.run(command, cwd=workspace,
+                              env={**os.environ, **(env or {}), "PWD": str(workspace)},
+                              stdin=subprocess.DEVNULL,
+                              stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                              text=True, timeout=timeout, check=False)
+    except FileNotFoundError as e:
+        raise CatkinBuildError(f"catkin_make not found: {e}") from None
+    except subprocess.TimeoutExpired as e:
+        out = e.output.decode("utf-8", "replace") if isinstance(e.output, bytes) else e.output
+        raise CatkinBuildError(f"{name} timed out after {timeout:.0f} s in {workspace}\n"
+                               + _tail(out or "")) from None
+    (workspace / "catkin_make.log").write_text(proc.stdout)
+    if proc.returncode != 0:
+        raise CatkinBuildError(f"{name} failed (exit {proc.returncode}) in {workspace}\n"
+                               + _tail(proc.stdout))
+    return proc.stdout
+
+
+def _node_executable(workspace: Path, output: str) -> Path:
+    """The node ``catkin_make`` built in ``workspace``'s devel space, checked to be there."""
+    executable = workspace / "devel" / "lib" / NODE_PACKAGE / NODE_EXECUTABLE
+    if not os.access(executable, os.X_OK):
+        raise CatkinBuildError(f"catkin_make made no {executable}\n" + _tail(output))
+    return executable
 
 
 def build_contest_node(workspace: Path, timeout: float = BUILD_TIMEOUT) -> BuiltNode:
@@ -198,25 +262,77 @@ def build_contest_node(workspace: Path, timeout: float = BUILD_TIMEOUT) -> Built
     write_package(src)
     node_dir = src / NODE_PACKAGE
     shutil.copytree(NODE_SOURCE, node_dir, dirs_exist_ok=True)
-    # catkin_make takes its base path from $PWD, not the process's cwd: say it.
-    command = ["catkin_make", "--directory", str(workspace), "-j2",
-               f"-DPYTHON_EXECUTABLE={catkin_python()}"]
-    try:
-        proc = subprocess.run(command, cwd=workspace, env={**os.environ, "PWD": str(workspace)},
-                              stdin=subprocess.DEVNULL,
-                              stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                              text=True, timeout=timeout, check=False)
-    except FileNotFoundError as e:
-        raise CatkinBuildError(f"catkin_make not found: {e}") from None
-    except subprocess.TimeoutExpired as e:
-        out = e.output.decode("utf-8", "replace") if isinstance(e.output, bytes) else e.output
-        raise CatkinBuildError(f"catkin_make timed out after {timeout:.0f} s in {workspace}\n"
-                               + _tail(out or "")) from None
-    (workspace / "catkin_make.log").write_text(proc.stdout)
-    if proc.returncode != 0:
-        raise CatkinBuildError(f"catkin_make failed (exit {proc.returncode}) in {workspace}\n"
-                               + _tail(proc.stdout))
-    executable = workspace / "devel" / "lib" / NODE_PACKAGE / NODE_EXECUTABLE
-    if not os.access(executable, os.X_OK):
-        raise CatkinBuildError(f"catkin_make made no {executable}\n" + _tail(proc.stdout))
-    return BuiltNode(executable, setup_env(workspace / "devel"))
+    output = _catkin_make(workspace, timeout=timeout)
+    return BuiltNode(_node_executable(workspace, output), setup_env(workspace / "devel"))
+
+
+def _drop_add_dependencies(cmakelists: Path) -> None:
+    """Remove the ``add_dependencies(...)`` line (and the comment just above it).
+
+    Raises
+    ------
+    CatkinBuildError
+        When there is no such line: the underlay build would prove nothing.
+    """
+    lines = cmakelists.read_text().splitlines(keepends=True)
+    kept: list[str] = []
+    for line in lines:
+        if line.lstrip().startswith("add_dependencies("):
+            if kept and kept[-1].lstrip().startswith("#"):
+                kept.pop()
+            continue
+        kept.append(line)
+    if len(kept) == len(lines):
+        raise CatkinBuildError(f"{cmakelists}: no add_dependencies(...) line to drop")
+    cmakelists.write_text("".join(kept))
+
+
+def build_on_underlay(root: Path, timeout: float = BUILD_TIMEOUT) -> BuiltNode:
+    """Build the contest node as the README tells a team to: on a kobuki_msgs underlay.
+
+    1. ``root/kobuki_ws/src`` gets turtlescout's ``kobuki_msgs``, and
+       ``catkin_make install`` runs in ``root/kobuki_ws``;
+    2. ``root/catkin_ws/src`` gets a copy of ``contest_node`` without its
+       ``add_dependencies`` line (the course template has none), and ``catkin_make``
+       runs in ``root/catkin_ws`` with the variables of
+       ``root/kobuki_ws/install/setup.bash``, as after ``source``-ing it.
+
+    Calling it again on the same ``root`` rebuilds incrementally.
+
+    Parameters
+    ----------
+    root : Path
+        The folder to hold both workspaces (created if missing).
+    timeout : float
+        Seconds each ``catkin_make`` may take.
+
+    Returns
+    -------
+    BuiltNode
+        ``(executable, env)``: ``root/catkin_ws/devel/lib/contest_node/contest_node``
+        and what ``root/catkin_ws/devel/setup.bash`` adds to the environment, which
+        chains the underlay (both workspaces are on ``ROS_PACKAGE_PATH`` and
+        ``CMAKE_PREFIX_PATH``): enough for ``rosrun contest_node contest_node``.
+
+    Raises
+    ------
+    CatkinBuildError
+        When either build fails, times out or leaves no executable or setup file;
+        the message ends with the tail of the output.
+    """
+    root = Path(root).resolve()
+    underlay = root / "kobuki_ws"
+    write_package(underlay / "src")
+    output = _catkin_make(underlay, ("install",), timeout=timeout)
+    install = underlay / "install"
+    if not (install / "setup.bash").is_file():
+        raise CatkinBuildError(f"catkin_make install made no {install / 'setup.bash'}\n"
+                               + _tail(output))
+    underlay_env = setup_env(install)
+
+    workspace = root / "catkin_ws"
+    node_dir = workspace / "src" / NODE_PACKAGE
+    shutil.copytree(NODE_SOURCE, node_dir, dirs_exist_ok=True)
+    _drop_add_dependencies(node_dir / "CMakeLists.txt")
+    output = _catkin_make(workspace, timeout=timeout, env=underlay_env)
+    return BuiltNode(_node_executable(workspace, output), setup_env(workspace / "devel"))

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 import os
+import time
 from collections.abc import Callable
 from typing import Any
 
@@ -24,6 +25,8 @@ INSTALL_HINT = (
     "python3-rosgraph-msgs ros-core-dev, then use a venv made with "
     "'/usr/bin/python3 -m venv --system-site-packages' (README: Your ROS node)"
 )
+
+MASTER_WAIT_S = 5.0  # how long to wait for a ROS master to come up
 
 
 def _import_ros1():
@@ -50,6 +53,9 @@ class Ros1Graph:
     def __init__(self, node_name: str, use_sim_time: bool = False):
         rospy, rosgraph, self._m = _import_ros1()
         self._rospy = rospy
+        deadline = time.monotonic() + MASTER_WAIT_S  # a master started just now ('roscore &')
+        while not rosgraph.is_master_online() and time.monotonic() < deadline:
+            time.sleep(0.2)
         if not rosgraph.is_master_online():
             uri = os.environ.get("ROS_MASTER_URI", "http://localhost:11311")
             raise RosUnavailable(f"no ROS master at {uri}: start one with 'roscore' "
