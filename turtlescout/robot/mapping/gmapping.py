@@ -471,17 +471,27 @@ class GMappingMapper:
         c, s = np.cos(th), np.sin(th)
         sx = x + tb.SCAN_OFFSET_X * c  # the sensor's pose
         sy = y + tb.SCAN_OFFSET_X * s
-        wx = (sx + c * lx - s * ly).ravel()
-        wy = (sy + s * lx + c * ly).ravel()
+        wx = c * lx  # wx = sx + c * lx - s * ly, in place
+        wx += sx
+        wx -= s * ly
+        wx = wx.ravel()
+        wy = s * lx  # wy = sy + s * lx + c * ly, in place
+        wy += sy
+        wy += c * ly
+        wy = wy.ravel()
         g = np.repeat(particles, lx.size)
         is_hit = np.tile(np.arange(lx.size) >= n_free, len(particles))
-        col = np.floor((wx - self.origin) / p.delta).astype(np.intp)
-        row = np.floor((wy - self.origin) / p.delta).astype(np.intp)
+        col, row = wx - self.origin, wy - self.origin  # floor((w - origin) / delta)
+        col /= p.delta
+        row /= p.delta
+        col = np.floor(col, out=col).astype(np.intp)
+        row = np.floor(row, out=row).astype(np.intp)
         inside = (col >= 0) & (col < self.n_cells) & (row >= 0) & (row < self.n_cells)
         if not inside.all():  # only in a world far larger than the map
             wx, wy, g, is_hit, col, row = (v[inside] for v in (wx, wy, g, is_hit, col, row))
-        store.make_private(store.tile_keys(g, row, col))
-        flat = store.flat_index(g, row, col)
+        keys = store.tile_keys(g, row, col)
+        store.make_private(keys)
+        flat = store.flat_index(g, row, col, keys)
         hits = store.cells("hits")
         visits = store.cells("visits")
         thr = p.fullness_threshold

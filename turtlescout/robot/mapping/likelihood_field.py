@@ -77,23 +77,40 @@ class NearestPointField:
         one. ``safe=False`` skips the checks for points off the map: only for points
         known to be on it (:meth:`well_inside`)."""
         st = self.store
+        shape = np.broadcast_shapes(np.shape(g), np.shape(u), np.shape(v))
+        if np.shape(u) != shape or np.shape(v) != shape:  # so that all below is in place
+            u, v = np.broadcast_to(u, shape), np.broadcast_to(v, shape)
         if safe:
             inside = (u >= 0) & (u < self.n) & (v >= 0) & (v < self.n)
             col = np.clip(u, 0, self.n - 1).astype(np.intp)
             row = np.clip(v, 0, self.n - 1).astype(np.intp)
         else:
             col, row = u.astype(np.intp), v.astype(np.intp)
-        key = (g * st.tiles_y + (row >> st.shift)) * st.tiles_x + (col >> st.shift)
+        sh = st.shift
+        # key = (g * tiles_y + (row >> shift)) * tiles_x + (col >> shift), in place
+        key = row >> sh
+        key *= st.tiles_x
+        key += col >> sh
+        key += g * (st.tiles_y * st.tiles_x)
         slot = st.table.reshape(-1).take(key)
         m = st.tile - 1
-        flat = (slot << (2 * st.shift)) | ((row & m) << st.shift) | (col & m)
+        # flat = (slot << 2 shift) | ((row & m) << shift) | (col & m), in place
+        flat = row & m
+        flat <<= sh
+        flat |= col & m
+        flat |= slot << (2 * sh)
         q = st.cells(CHANNEL).take(flat, axis=0)
-        dx = u - col - q[..., 0]
-        dy = v - row - q[..., 1]
+        dx = u - col
+        dx -= q[..., 0]
+        dy = v - row
+        dy -= q[..., 1]
         found = q[..., 2] > 0
         if safe:
             found &= inside
-        return dx * dx + dy * dy, found
+        dx *= dx
+        dy *= dy
+        dx += dy
+        return dx, found
 
     def observed_cells(self, g, u, v) -> np.ndarray:
         """Whether the cells holding points ``(u, v)`` (cell coordinates) of grids

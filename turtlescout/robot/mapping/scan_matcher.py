@@ -106,7 +106,9 @@ class ScanMatcher:
         d2, found = self.field.lookup_cells(k[..., None], u, v, self.safe)
         if use is not None:
             found &= use
-        per_beam = np.where(found, np.exp(d2 * self._score_gain), 0.0)
+        d2 *= self._score_gain
+        per_beam = np.exp(d2, out=d2)
+        per_beam[~found] = 0.0
         return self.weight * per_beam.sum(axis=-1)
 
     def score(self, k: np.ndarray, poses: np.ndarray, use=None) -> np.ndarray:

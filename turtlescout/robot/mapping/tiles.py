@@ -148,9 +148,13 @@ class TileStore:
             free = np.concatenate([free, np.arange(old_cap, new_cap)])
         return free[:n]
 
-    def flat_index(self, grid: np.ndarray, row: np.ndarray, col: np.ndarray) -> np.ndarray:
-        """Flat pool index (into ``pool[name].reshape(-1)``) of each cell."""
-        slot = self.table.reshape(-1)[self.tile_keys(grid, row, col)].astype(np.intp)
+    def flat_index(self, grid: np.ndarray, row: np.ndarray, col: np.ndarray,
+                   keys: np.ndarray | None = None) -> np.ndarray:
+        """Flat pool index (into ``pool[name].reshape(-1)``) of each cell; ``keys``,
+        if given, are the cells' :meth:`tile_keys`."""
+        if keys is None:
+            keys = self.tile_keys(grid, row, col)
+        slot = self.table.reshape(-1)[keys].astype(np.intp)
         m = self.tile - 1
         return (slot << (2 * self.shift)) + ((row & m) << self.shift) + (col & m)
 

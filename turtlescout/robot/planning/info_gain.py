@@ -16,7 +16,6 @@ import math
 from functools import lru_cache
 
 import numpy as np
-from scipy import ndimage
 
 from turtlescout import turtlebot2 as tb
 from turtlescout.msgs import OccupancyGrid
@@ -30,6 +29,27 @@ def _ray_table(n_rays: int, step: float, max_range: float, res: float):
     dx = np.cos(theta)[:, None] * r[None, :]
     dy = np.sin(theta)[:, None] * r[None, :]
     return np.round(dy / res).astype(np.intp), np.round(dx / res).astype(np.intp), r
+
+
+@lru_cache(maxsize=8)
+def _ray_plan(n_rays: int, step: float, max_range: float, res: float, stride: int,
+              min_range: float):
+    """Per-call invariants of ``ray_gains`` for a padded grid row length ``stride``.
+
+    Returns the flat offsets of every ray sample plus a trailing sentinel (n_rays, S+1),
+    the area of each sample (S+1,), and ``before[f]``: samples strictly before f.
+    """
+    dr, dc, r = _ray_table(n_rays, step, max_range, res)
+    offsets = np.concatenate([dr * stride + dc, np.full((n_rays, 1), -1)], axis=1)
+    area = np.append(r * step * (2 * math.pi / n_rays) * (r >= min_range), 0.0)
+    n = len(r) + 1
+    before = np.arange(n)[None, :] < np.arange(n + 1)[:, None]
+    for a in (offsets, area, before):
+        a.flags.writeable = False
+    return offsets, area, before
+
+
+_CHUNK = 8  # positions per batch: keeps the (chunk, n_rays, S+1) temporaries in cache
 
 
 def ray_gains(
@@ -48,41 +68,54 @@ def ray_gains(
     sampled every ``step`` from the centre of each position's cell.
     """
     res = grid.resolution
-    dr, dc, r = _ray_table(n_rays, step, max_range, res)
     pad = int(math.ceil(max_range / res)) + 1
     data = grid.data
     h, w = data.shape
-    # Padded lookup tables: beyond the grid everything blocks and nothing counts.
-    wall = np.ones((h + 2 * pad, w + 2 * pad), dtype=bool)
-    wall[pad:-pad, pad:-pad] = ndimage.binary_dilation(
-        data == OccupancyGrid.OCCUPIED, np.ones((3, 3), bool)
-    )
-    countable = np.zeros_like(wall)
+    stride = w + 2 * pad
+    offsets, area, before = _ray_plan(n_rays, step, max_range, res, stride, min_range)
+    # One padded lookup table, bit 0: blocks, bit 1: counts. Beyond the grid everything
+    # blocks and nothing counts.
+    code = np.ones((h + 2 * pad, w + 2 * pad), dtype=np.uint8)
+    inner = code[pad:-pad, pad:-pad]
+    # Occupied cells dilated by one cell (3x3, outside the grid is free), as a
+    # separable OR of shifted copies.
+    occ = data == OccupancyGrid.OCCUPIED
+    rows_or = occ.copy()
+    rows_or[:, 1:] |= occ[:, :-1]
+    rows_or[:, :-1] |= occ[:, 1:]
+    inner[...] = rows_or
+    inner[1:, :] |= rows_or[:-1, :]
+    inner[:-1, :] |= rows_or[1:, :]
     unknown = data == OccupancyGrid.UNKNOWN
-    known_rows, known_cols = np.nonzero(~unknown)
-    if len(known_rows):
+    known_row = (~unknown).any(axis=1)
+    if known_row.any():
+        known_col = (~unknown).any(axis=0)
         m = int(beyond_known / res)
-        i0, i1 = max(known_rows.min() - m, 0), min(known_rows.max() + m + 1, h)
-        j0, j1 = max(known_cols.min() - m, 0), min(known_cols.max() + m + 1, w)
+        r_lo, r_hi = int(known_row.argmax()), h - 1 - int(known_row[::-1].argmax())
+        c_lo, c_hi = int(known_col.argmax()), w - 1 - int(known_col[::-1].argmax())
+        i0, i1 = max(r_lo - m, 0), min(r_hi + m + 1, h)
+        j0, j1 = max(c_lo - m, 0), min(c_hi + m + 1, w)
         if i0 < i1 and j0 < j1:
-            countable[pad + i0: pad + i1, pad + j0: pad + j1] = unknown[i0:i1, j0:j1]
+            inner[i0:i1, j0:j1] |= unknown[i0:i1, j0:j1].view(np.uint8) << 1
     else:
-        countable[pad:-pad, pad:-pad] = unknown
+        inner |= unknown.view(np.uint8) << 1
     row = np.floor((np.asarray(y, dtype=float) - grid.origin_y) / res).astype(np.intp) + pad
     col = np.floor((np.asarray(x, dtype=float) - grid.origin_x) / res).astype(np.intp) + pad
     row = np.clip(row, 0, h + 2 * pad - 1 - pad)
     col = np.clip(col, 0, w + 2 * pad - 1 - pad)
-    stride = w + 2 * pad
-    # Each ray ends in a sentinel sample at flat index 0, a padding cell that blocks.
-    offsets = np.concatenate([dr * stride + dc, np.full((n_rays, 1), -1)], axis=1)
-    flat = (row * stride + col)[:, None, None] + offsets[None, :, :]
-    flat[:, :, -1] = 0
-    blocked = wall.ravel()[flat]
-    first = blocked.argmax(axis=2)  # the first blocked sample along each ray
-    before = np.arange(len(r) + 1)[None, None, :] < first[:, :, None]
-    area = np.append(r * step * (2 * math.pi / n_rays) * (r >= min_range), 0.0)
-    seen = countable.ravel()[flat] & before
-    return seen @ area
+    base = row * stride + col
+    table = code.ravel()
+    out = np.empty((len(base), n_rays))
+    for s in range(0, len(base), _CHUNK):
+        # Each ray ends in a sentinel sample at flat index 0, a padding cell that blocks.
+        flat = base[s:s + _CHUNK, None, None] + offsets[None, :, :]
+        flat[:, :, -1] = 0
+        c = table[flat]
+        first = (c & 1).view(bool).argmax(axis=2)  # the first blocked sample of each ray
+        seen = np.take(before, first, axis=0)
+        seen &= (c >> 1).view(bool)
+        out[s:s + _CHUNK] = seen @ area
+    return out
 
 
 def fov_gains(gains: np.ndarray, fov: float = tb.SCAN_ANGLE_MAX - tb.SCAN_ANGLE_MIN):
