@@ -330,3 +330,29 @@ def underlay_node(tmp_path_factory):
     built = build_on_underlay(root)
     print(f"built kobuki_ws and catkin_ws in {time.monotonic() - started:.1f} s")
     return root, built
+
+
+def drive_against_sim(generation: str, env: dict[str, str], seconds: float = 120.0):
+    """``turtlescout ros drive --controller frontier`` against ``turtlescout ros sim
+    --rate max`` (arena 0) in two processes on ``env``'s graph; the sim's ``--json``
+    metrics and the drive's stderr (each process must exit 0)."""
+    import json
+
+    def turtlescout(*args):
+        return subprocess.Popen([sys.executable, "-m", "turtlescout.cli", *map(str, args)],
+                                env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                                text=True)
+
+    with tempfile.TemporaryDirectory(prefix="drive_vs_sim_") as out:
+        sim = turtlescout("ros", "sim", "--ros", generation, "--arena-seed", 0, "--time-limit",
+                          seconds, "--rate", "max", "--out", out, "--quiet", "--json")
+        drive = turtlescout("ros", "drive", "--ros", generation, "--controller", "frontier")
+        try:
+            sim_out, sim_err = sim.communicate(timeout=300)
+            _, drive_err = drive.communicate(timeout=30)  # it ends when the robot goes away
+        finally:
+            for proc in (sim, drive):
+                proc.kill()
+    assert sim.returncode == 0, sim_err
+    assert drive.returncode == 0, drive_err
+    return json.loads(sim_out.strip().splitlines()[-1]), drive_err

@@ -10,6 +10,7 @@ import time
 from pathlib import Path
 
 import pytest
+from ros_fixtures import drive_against_sim
 
 TESTS = Path(__file__).parent
 ROSPY_NODE = TESTS / "ros_nodes" / "rospy_node.py"
@@ -73,27 +74,10 @@ def test_governor_holds_the_node_only_when_asked(ros, brick_world, tmp_path):
     assert m["governor"] == "strict"
 
 
-def test_ros_drive_explores_against_ros_sim(ros, tmp_path):
-    out = tmp_path / "run"
-    sim = subprocess.Popen(
-        [sys.executable, "-m", "turtlescout.cli", "ros", "sim", "--arena-seed", "0",
-         "--time-limit", "120", "--rate", "max", "--out", str(out), "--quiet", "--json"],
-        env=ros.env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    drive = subprocess.Popen(
-        [sys.executable, "-m", "turtlescout.cli", "ros", "drive", "--controller", "frontier"],
-        env=ros.env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    try:
-        sim_out, sim_err = sim.communicate(timeout=300)
-        _, drive_err = drive.communicate(timeout=30)  # it ends when the robot goes away
-    finally:
-        for proc in (sim, drive):
-            proc.kill()
-    assert sim.returncode == 0, sim_err
-    assert drive.returncode == 0, drive_err
-    m = json.loads(sim_out.strip().splitlines()[-1])
+def test_ros_drive_explores_against_ros_sim(ros):
+    m, drive_err = drive_against_sim("1", ros.env)
     assert m["sim_time_s"] == pytest.approx(120, abs=0.2)
-    curve = json.loads((out / "metrics.json").read_text())
-    assert curve["coverage"] > 0.5  # it explored: the start sees ~10% of the arena
+    assert m["coverage"] > 0.5  # it explored: the start sees ~10% of the arena
     assert "went away" in drive_err
 
 

@@ -1,13 +1,13 @@
 """The ROS 2 bridge for real: ``turtlescout ros sim --ros 2`` and an rclpy node, or
 ``ros drive --ros 2``, in two processes."""
 
-import json
 import os
 import subprocess
 import sys
 from pathlib import Path
 
 import pytest
+from ros_fixtures import drive_against_sim
 
 RCLPY_NODE = Path(__file__).parents[1] / "ros_nodes" / "rclpy_node.py"
 pytestmark = pytest.mark.filterwarnings("ignore:module 'sre_:DeprecationWarning")
@@ -35,22 +35,7 @@ def test_rclpy_node_drives_the_sim_and_feels_the_bumper(ros_env, brick_world, tm
     assert m["controller"].startswith("ros2 node")
 
 
-def test_ros_drive_explores_against_ros_sim(ros_env, tmp_path):
-    out = tmp_path / "run"
-    sim = subprocess.Popen(
-        turtlescout("ros", "sim", "--ros", "2", "--arena-seed", 0, "--time-limit", 120,
-                    "--rate", "max", "--out", out, "--quiet", "--json"),
-        stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=os.environ)
-    drive = subprocess.Popen(turtlescout("ros", "drive", "--ros", "2", "--controller", "frontier"),
-                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    try:
-        sim_out, sim_err = sim.communicate(timeout=300)
-        _, drive_err = drive.communicate(timeout=30)  # it ends when the robot goes away
-    finally:
-        for proc in (sim, drive):
-            proc.kill()
-    assert sim.returncode == 0, sim_err
-    assert drive.returncode == 0, drive_err
-    m = json.loads(sim_out.strip().splitlines()[-1])
+def test_ros_drive_explores_against_ros_sim(ros_env):
+    m, _ = drive_against_sim("2", dict(os.environ))
     assert m["sim_time_s"] == pytest.approx(120, abs=0.2)
     assert m["coverage"] > 0.5  # it explored: the start sees ~10% of the arena

@@ -18,6 +18,7 @@ import time
 
 import numpy as np
 import pytest
+from ros_fixtures import skip_or_fail
 
 from turtlescout.msgs import (
     Bumper,
@@ -56,9 +57,7 @@ def require_ros2() -> None:
     try:
         ros2.import_rclpy()
     except RosUnavailable as exc:
-        if os.environ.get("TURTLESCOUT_REQUIRE_ROS") == "1":
-            pytest.fail(f"TURTLESCOUT_REQUIRE_ROS=1, but ROS 2 is unavailable: {exc}")
-        pytest.skip(f"ROS 2 is unavailable: {exc}")
+        skip_or_fail(f"ROS 2 is unavailable: {exc}")
 
 
 def wait_for(condition, timeout: float, what: str) -> None:

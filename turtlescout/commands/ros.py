@@ -138,7 +138,7 @@ def cmd_sim(args) -> int:
 
 def cmd_drive(args) -> int:
     """Drive a ROS robot with a turtlescout controller until the time limit or Ctrl-C."""
-    from turtlescout.api import check_controller, check_settings
+    from turtlescout.api import check_settings
     from turtlescout.contest.records import RunConfig
     from turtlescout.contest.runner import make_governor
     from turtlescout.robot.controllers.base import ControllerInfo, load_controller
@@ -148,8 +148,8 @@ def cmd_drive(args) -> int:
     from turtlescout.ros.graph import connect
     from turtlescout.ros.topics import TOPICS
 
-    with for_flag("--controller"):
-        check_controller(args.controller)
+    with for_flag("--controller"):  # the robot's own code: loaded here, not isolated
+        controller = load_controller(args.controller)
     with for_flag("--mapper"):
         mapper = make_mapper(args.mapper, seed=args.seed)
     config = RunConfig(world=None, controller=args.controller, mapper=args.mapper,
@@ -159,7 +159,7 @@ def cmd_drive(args) -> int:
     try:
         info = ControllerInfo(args.seed, args.time_limit, 1.0 / tb.CONTROL_RATE_HZ,
                               args.governor)
-        stack = RobotStack(load_controller(args.controller), mapper, info,
+        stack = RobotStack(controller, mapper, info,
                            make_governor(config))
         node = DriveNode(graph, TOPICS[args.ros], stack)
         print(f"turtlescout: {args.controller} drives on {TOPICS[args.ros].scan} -> "
