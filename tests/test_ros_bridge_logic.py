@@ -211,3 +211,17 @@ def test_drive_holds_the_command_to_the_governor_and_stops_at_the_time_limit():
     graph.deliver("/scan", scan(1.0))
     assert graph.published[-1] == ("/cmd_vel_mux/input/teleop", Twist())
     assert node.finished.is_set()
+
+
+def test_a_node_sending_nan_is_a_controller_error_with_every_output(tmp_path, outputs):
+    from turtlescout import play
+
+    graph = MemoryGraph()
+    graph.on_publish = lambda topic, value: (
+        topic == "/clock" and value >= 1.0
+        and graph.deliver("/cmd_vel_mux/input/teleop", Twist(float("nan"), 0.0)))
+    result = play(0, RosNodeController(graph, TOPICS["1"], announce=lambda line: None),
+                  "odometry", time_limit_s=5.0, governor="off", out=tmp_path / "run")
+    assert result.status == "controller-error"
+    assert "non-finite" in result.error
+    assert 1.0 <= outputs(tmp_path / "run")["sim_time_s"] < 2.0
