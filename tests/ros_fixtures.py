@@ -296,9 +296,11 @@ def ros1_env() -> Iterator[dict[str, str]]:
 def rospy_available() -> None:
     """Skip (or fail, see :func:`skip_or_fail`) unless this Python imports rospy: the
     bridge runs in the test's own interpreter."""
-    reason = rospy_unavailable_reason()
-    if reason:
-        skip_or_fail(reason)
+    try:
+        import rospy  # noqa: F401
+    except ImportError as exc:
+        skip_or_fail(f"rospy not importable in {sys.executable} ({exc}): run the tests in "
+                     "a venv made with '/usr/bin/python3 -m venv --system-site-packages'")
 
 
 @pytest.fixture(scope="session")
