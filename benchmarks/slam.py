@@ -1,33 +1,22 @@
-"""SLAM benchmark: the odometry mapper against gmapping, under drifting odometry.
+"""SLAM benchmark: the faithful gmapping against each of turtlescout's options.
 
-    python3 benchmarks/slam.py [--seeds 200-209] [--time-limit 900] [--controller wander]
-                               [--odometry-noise realistic] [--workers 2] [--no-matcher]
-                               [--worlds arenas|corridors] [--mappers odometry,gmapping]
-                               [--no-speed]
+    python3 benchmarks/slam.py [--seeds 200-209] [--family corridors] [--corridor-seeds 0-9]
+                               [--noise realistic,gazebo] [--time-limit 900]
+                               [--profiles gmapping,...] [--particles 80] [--workers 2]
+                               [--inputs runs/slam-inputs] [--no-memory] [--no-matcher]
 
-    # the corridor worlds, as the contest runs them, with and without the heading prior:
-    python3 benchmarks/slam.py --worlds corridors --controller frontier \\
-        --odometry-noise gazebo --mappers gmapping-no-yaw-prior,gmapping --no-speed \\
-        --no-matcher
-
-``--mappers`` takes the registered mappers and ``gmapping-no-yaw-prior``: gmapping
-without the heading prior from the odometry's covariance (``odometry_yaw_prior``).
-
-1. Full contests on each arena (generated arenas ``--seeds``, or the hand-built
-   corridor worlds of :func:`corridor_worlds`) with each mapper: ``map_accuracy``,
-   ``pose_rmse_m`` (estimated against true pose, every control step),
-   ``final_pose_error_m``, coverage and the real-time factor; then the medians.
-2. Milliseconds per filter update at 30 and at 80 particles: one contest's sensor
-   stream is recorded, then replayed into gmapping mappers alone (parts 2 and 3 are
-   skipped with ``--no-speed``).
-3. Memory: the copy-on-write tiles against copying whole grids on every resample.
-4. The scan matcher against a reference of GMapping's own (kernel search over the
-   cells' mean hit points) on a synthetic map: poses recovered from 0.10 m / 5° and
-   from 0.03 m / 1.5° off, with GMapping's settings and with the filter's (whose
-   odometry prior deliberately holds large corrections back).
-
-Targets (2-core machine): gmapping median map_accuracy >= 0.98, median pose_rmse_m
-<= 0.05 m and clearly below odometry's.
+1. Mapper inputs: a default contest (``frontier`` + the default mapper) is played on
+   each arena (generated ``--seeds`` and the ``--family`` arenas ``--corridor-seeds``)
+   with each ``--noise``, and every mapper call recorded (kept in ``--inputs``). The
+   profiles are then replayed offline on the same inputs
+   (``benchmarks/gmapping_replay.py``): the faithful ``gmapping``, ``gmapping`` with
+   each option of :data:`~turtlescout.robot.mapping.gmapping.OPTIONS` alone, and
+   ``gmapping-plus`` (all of them). Columns: map accuracy, pose RMSE (every call, m),
+   coverage of the final map and milliseconds per filter update; then the medians.
+2. Memory: the copy-on-write tiles against copying whole grids on every resample.
+3. The nearest-hit matcher against a reference of GMapping's own (kernel search over
+   the cells' mean hit points) on a synthetic map: poses recovered from 0.10 m / 5° and
+   from 0.03 m / 1.5° off, with GMapping's settings and with gmapping-plus's.
 """
 
 from __future__ import annotations
@@ -35,37 +24,26 @@ from __future__ import annotations
 import argparse
 import math
 import statistics
+import sys
 import time
 from concurrent.futures import ProcessPoolExecutor
+from dataclasses import replace
+from pathlib import Path
 
 import numpy as np
 
-from turtlescout import play
 from turtlescout import turtlebot2 as tb
 from turtlescout.bench.jobs import parse_seed_range
-from turtlescout.robot.mapping.gmapping import (
-    TURTLEBOT_PARTICLES,
-    GMappingMapper,
-    GMappingParams,
-)
+from turtlescout.robot.mapping.gmapping import OPTIONS, PLUS, GMappingMapper
 from turtlescout.robot.mapping.scan_matcher import MOVES, MatchSettings, ScanMatcher
 from turtlescout.sim.segment_scan import segment_scan as cast
 from turtlescout.world.generator import generate_arena
 from turtlescout.world.model import Obstacle, Pose2D, World
 
-MAPPERS = ("odometry", "gmapping")
-# gmapping as before the odometry's covariance reached it: no heading prior
-NO_YAW_PRIOR = "gmapping-no-yaw-prior"
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from gmapping_replay import record_inputs, replay
 
-
-class NoYawPriorGMapping(GMappingMapper):
-    """gmapping without the odometry's heading prior."""
-
-    def __init__(self, seed: int = 0):
-        super().__init__(GMappingParams(odometry_yaw_prior=False), seed=seed)
-
-
-MAPPER_SPECS = {NO_YAW_PRIOR: NoYawPriorGMapping}  # other names are built-in mappers
+PROFILES = ["gmapping", *(f"gmapping+{o}" for o in OPTIONS), "gmapping-plus"]
 
 
 def seed_range(text: str) -> list[int]:
@@ -154,139 +132,90 @@ def corridor_worlds() -> list[World]:
     ]
 
 
-def one(job: tuple[str, World, str, str, str, float]) -> dict:
-    label, world, mapper, controller, noise, limit = job
-    m = play(world, controller, MAPPER_SPECS.get(mapper, mapper), odometry_noise=noise,
-             time_limit_s=limit).metrics
-    return {
-        "arena": label, "mapper": mapper, "status": m["status"],
-        "map_accuracy": m["map_accuracy"], "coverage": m["coverage"],
-        "pose_rmse_m": m["pose_rmse_m"],
-        "final_pose_error_m": m["final_pose_error_m"],
-        "realtime_factor": m["realtime_factor"],
-    }
+# -- 1. profiles on recorded inputs --------------------------------------------------
+def inputs(args) -> list[Path]:
+    worlds = [(f"{s}", generate_arena(s)) for s in args.seeds]
+    worlds += [(f"{args.family}-{s}", generate_arena(s, args.family))
+               for s in args.corridor_seeds]
+    args.inputs.mkdir(parents=True, exist_ok=True)
+    paths = []
+    for label, world in worlds:
+        for noise in args.noise:
+            path = args.inputs / f"{label}-{noise}.npz"
+            if not path.exists():
+                print(f"recording {path.name} ...", flush=True)
+                record_inputs(world, noise, path, args.time_limit)
+            paths.append(path)
+    return paths
 
 
-# -- 1. contests ---------------------------------------------------------------------
-def contests(args) -> list[dict]:
-    if args.worlds == "corridors":
-        worlds = [(w.name, w) for w in corridor_worlds()]
-        what = "corridor worlds"
-    else:
-        worlds = [(str(s), generate_arena(s)) for s in args.seeds]
-        contiguous = args.seeds == list(range(args.seeds[0], args.seeds[-1] + 1))
-        what = (f"arenas {args.seeds[0]}-{args.seeds[-1]}" if contiguous
-                else "arenas " + ", ".join(map(str, args.seeds)))
-    jobs = [(label, w, mp, args.controller, args.odometry_noise, args.time_limit)
-            for label, w in worlds for mp in args.mappers]
+def profiles(args) -> None:
+    paths = inputs(args)
+    jobs = [(str(path), prof, args.particles) for path in paths for prof in args.profiles]
     with ProcessPoolExecutor(args.workers) as pool:
-        rows = list(pool.map(one, jobs))
-    order = {label: i for i, (label, _) in enumerate(worlds)}
-    print(f"\n## contests: {args.controller}, {args.time_limit:.0f} s, "
-          f"{args.odometry_noise} odometry, {what}")
-    print("| arena | mapper | map_accuracy | pose_rmse_m | final_pose_error_m | coverage | RTF |")
-    print("|---:|---|---:|---:|---:|---:|---:|")
-    for r in sorted(rows, key=lambda r: (order[r["arena"]], r["mapper"])):
-        print(f"| {r['arena']} | {r['mapper']} | {r['map_accuracy']:.4f} | "
-              f"{r['pose_rmse_m']:.3f} | {r['final_pose_error_m']:.3f} | {r['coverage']:.3f} | "
-              f"{r['realtime_factor']:.0f}x |")
-    print("\n| mapper | median map_accuracy | median pose_rmse_m | median final_pose_error_m "
-          "| median coverage | median RTF (2 jobs at once) |")
-    print("|---|---:|---:|---:|---:|---:|")
-    for mp in args.mappers:
-        rs = [r for r in rows if r["mapper"] == mp]
+        rows = list(pool.map(replay, jobs))
+    for noise in args.noise:
+        rs = [r for r in rows if r["run"].endswith(noise)]
+        print(f"\n## {noise} odometry: {len(rs) // len(args.profiles)} recorded default runs, "
+              f"{args.time_limit:.0f} s, {args.particles} particles (medians)")
+        print("| profile | map accuracy | pose RMSE m | coverage | ms per update | "
+              "accuracy on generated arenas | on the family |")
+        print("|---|---:|---:|---:|---:|---:|---:|")
+        for prof in args.profiles:
+            rp = [r for r in rs if r["profile"] == prof]
 
-        def med(key, rs=rs):
-            return statistics.median(r[key] for r in rs)
+            def med(key, rp=rp):
+                return statistics.median(r[key] for r in rp)
 
-        print(f"| {mp} | {med('map_accuracy'):.4f} | {med('pose_rmse_m'):.3f} | "
-              f"{med('final_pose_error_m'):.3f} | {med('coverage'):.3f} | "
-              f"{med('realtime_factor'):.0f}x |")
-    return rows
-
-
-# -- 2. and 3. filter speed and memory -----------------------------------------------------
-class _Recorder(GMappingMapper):
-    stream: list  # (scan, odom, bumpers) of every call
-
-    def update(self, scan, odom, bumpers):
-        _Recorder.stream.append((scan, odom, bumpers))
-        super().update(scan, odom, bumpers)
-
-
-def record_stream(args) -> list:
-    _Recorder.stream = []
-    play(generate_arena(args.seeds[0]), args.controller, _Recorder(seed=0),
-         odometry_noise=args.odometry_noise, time_limit_s=args.time_limit)
-    return _Recorder.stream
-
-
-def replay(stream: list, particles: int) -> dict:
-    m = GMappingMapper(GMappingParams(particles=particles))
-    store = m.store
-    cow_time = [0.0]
-    make_private = store.make_private
-
-    def timed(keys):
-        t0 = time.perf_counter()
-        make_private(keys)
-        cow_time[0] += time.perf_counter() - t0
-
-    store.make_private = timed
-    peak = 0
-    t0 = time.perf_counter()
-    for scan, odom, bumpers in stream:
-        m.update(scan, odom, bumpers)
-        m.grid()
-        m.pose()
-        peak = max(peak, store.slots_in_use())
-    wall = time.perf_counter() - t0
-    n = m.stats.updates
-    cells = store.tiles_y * store.tiles_x * store.tile**2
-    grid_bytes = cells * store.tile_bytes // store.tile**2
-    # what plain copies would cost: every resampling copies all grids
-    full = {name: np.zeros((particles, cells, *a.shape[3:]), a.dtype)
-            for name, a in store.pool.items()}
-    t1 = time.perf_counter()
-    for _ in range(3):
-        for a in full.values():
-            a[np.arange(particles)[::-1]]
-    plain_copy_s = (time.perf_counter() - t1) / 3
-    return {
-        "particles": particles, "updates": n, "resamples": m.stats.resamples,
-        "ms_per_update": 1e3 * m.stats.update_time_s / max(n, 1),
-        "replay_s": wall, "cow_ms_per_update": 1e3 * cow_time[0] / max(n, 1),
-        "tiles_peak": peak, "tile_kb": store.tile_bytes / 1024,
-        "tiles_mb": peak * store.tile_bytes / 2**20,
-        "plain_mb": particles * grid_bytes / 2**20,
-        "copied_mb": store.stats.bytes_copied / 2**20,
-        "copied_tiles": store.stats.copied, "kept_tiles": store.stats.kept,
-        "plain_resample_ms": 1e3 * plain_copy_s,
-    }
-
-
-def speed_and_memory(args) -> None:
-    stream = record_stream(args)
-    rows = [replay(stream, p) for p in (GMappingParams().particles, TURTLEBOT_PARTICLES)]
-    print(f"\n## filter updates (arena {args.seeds[0]}'s sensor stream replayed, "
-          f"{len(stream)} scans)")
-    print("| particles | processed scans | resamplings | ms per update | "
-          "of it copy-on-write | whole replay |")
-    print("|---:|---:|---:|---:|---:|---:|")
+            fam = [r["map_accuracy"] for r in rp if r["run"].startswith(args.family)]
+            gen = [r["map_accuracy"] for r in rp if not r["run"].startswith(args.family)]
+            print(f"| {prof} | {med('map_accuracy'):.3f} | {med('pose_rmse_m'):.3f} | "
+                  f"{med('coverage'):.3f} | {med('ms_per_update'):.1f} | "
+                  f"{statistics.median(gen) if gen else math.nan:.3f} | "
+                  f"{statistics.median(fam) if fam else math.nan:.3f} |")
+    print("\n(per run)")
+    print("| run | profile | map accuracy | pose RMSE m | coverage | ms per update |")
+    print("|---|---|---:|---:|---:|---:|")
     for r in rows:
-        print(f"| {r['particles']} | {r['updates']} | {r['resamples']} | "
-              f"{r['ms_per_update']:.2f} | {r['cow_ms_per_update']:.2f} | {r['replay_s']:.1f} s |")
-    print("\n## memory: copy-on-write tiles against whole grids")
+        print(f"| {r['run']} | {r['profile']} | {r['map_accuracy']:.3f} | "
+              f"{r['pose_rmse_m']:.3f} | {r['coverage']:.3f} | {r['ms_per_update']:.1f} |")
+
+
+# -- 2. memory -----------------------------------------------------------------------
+def memory(args) -> None:
+    path = next(iter(inputs(args)))
+    d = np.load(path)
+    print(f"\n## memory: copy-on-write tiles against whole grids ({path.name}, gmapping-plus)")
     print("| particles | tiles in use (peak) | MB | whole grids MB | tiles copied | "
-          "MB copied in the run | kept without copy | one plain resample |")
-    print("|---:|---:|---:|---:|---:|---:|---:|---:|")
-    for r in rows:
-        print(f"| {r['particles']} | {r['tiles_peak']} ({r['tile_kb']:.0f} KB each) | "
-              f"{r['tiles_mb']:.1f} | {r['plain_mb']:.1f} | {r['copied_tiles']} | "
-              f"{r['copied_mb']:.1f} | {r['kept_tiles']} | {r['plain_resample_ms']:.1f} ms |")
+          "MB copied in the run | kept without copy |")
+    print("|---:|---:|---:|---:|---:|---:|---:|")
+    for particles in (30, 80):
+        m = GMappingMapper(replace(PLUS, particles=particles))
+        store = m.store
+        peak = 0
+        for call in _calls(d):
+            m.update(*call)
+            peak = max(peak, store.slots_in_use())
+        cells = store.tiles_y * store.tiles_x * store.tile**2
+        grid_mb = particles * cells * store.tile_bytes / store.tile**2 / 2**20
+        print(f"| {particles} | {peak} ({store.tile_bytes / 1024:.0f} KB each) | "
+              f"{peak * store.tile_bytes / 2**20:.1f} | {grid_mb:.1f} | {store.stats.copied} | "
+              f"{store.stats.bytes_copied / 2**20:.1f} | {store.stats.kept} |")
 
 
-# -- 4. the scan matcher against GMapping's ------------------------------------------------
+def _calls(d):
+    from turtlescout.msgs import BumperStates, LaserScan, Odometry
+
+    geometry = {k: float(d[k]) for k in ("angle_min", "angle_max", "angle_increment",
+                                          "range_min", "range_max")}
+    for i, row in enumerate(d["odom"]):
+        k = int(d["scan_index"][i])
+        scan = None if k < 0 else LaserScan(float(d["scan_stamp"][k]),
+                                            ranges=d["ranges"][k], **geometry)
+        yield scan, Odometry(*map(float, row[:6])), BumperStates(*map(bool, d["bumpers"][i]))
+
+
+# -- 3. the nearest-hit matcher against GMapping's ------------------------------------------------
 class ReferenceMatcher:
     """GMapping's ``ScanMatcher::score`` and ``optimize``, one pose at a time, on the
     hit/visit counts of particle 0 of ``m`` and the mean of the hit points ``x, y``
@@ -355,7 +284,7 @@ class ReferenceMatcher:
 
 
 def matcher_comparison() -> None:
-    m = GMappingMapper(GMappingParams(particles=1))
+    m = GMappingMapper(replace(PLUS, particles=1))
     gmapping_like = MatchSettings(linear_odometry_reliability=0.0, skip_unknown=False)
     settings = {  # ours with GMapping's settings, ours as in the filter, ours without prior
         "ours, as GMapping": gmapping_like,
@@ -411,20 +340,21 @@ def matcher_comparison() -> None:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--seeds", type=seed_range, default=seed_range("200-209"))
+    parser.add_argument("--family", default="corridors")
+    parser.add_argument("--corridor-seeds", type=seed_range, default=seed_range("0-9"))
+    parser.add_argument("--noise", type=lambda s: s.split(","), default=["realistic", "gazebo"])
     parser.add_argument("--time-limit", type=float, default=900.0)
-    parser.add_argument("--controller", default="wander")
-    parser.add_argument("--odometry-noise", default="realistic")
+    parser.add_argument("--profiles", type=lambda s: s.split(","), default=PROFILES)
+    parser.add_argument("--particles", type=int, default=80)
     parser.add_argument("--workers", type=int, default=2)
-    parser.add_argument("--worlds", choices=("arenas", "corridors"), default="arenas",
-                        help="generated arenas (--seeds) or the corridor worlds")
-    parser.add_argument("--mappers", type=lambda s: s.split(","), default=list(MAPPERS))
-    parser.add_argument("--no-speed", action="store_true", help="skip parts 2 and 3")
-    parser.add_argument("--no-matcher", action="store_true", help="skip part 4")
+    parser.add_argument("--inputs", type=Path, default=Path("runs/slam-inputs"))
+    parser.add_argument("--no-memory", action="store_true", help="skip part 2")
+    parser.add_argument("--no-matcher", action="store_true", help="skip part 3")
     args = parser.parse_args()
     t0 = time.perf_counter()
-    contests(args)
-    if not args.no_speed:
-        speed_and_memory(args)
+    profiles(args)
+    if not args.no_memory:
+        memory(args)
     if not args.no_matcher:
         matcher_comparison()
     print(f"\n(benchmark wall time {time.perf_counter() - t0:.0f} s)")

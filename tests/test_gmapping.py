@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import itertools
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -16,7 +17,7 @@ import pytest
 from turtlescout import turtlebot2 as tb
 from turtlescout.msgs import BumperStates, LaserScan, OccupancyGrid, Odometry
 from turtlescout.robot.mapping import make_mapper
-from turtlescout.robot.mapping.gmapping import GMappingMapper, GMappingParams
+from turtlescout.robot.mapping.gmapping import FAITHFUL, PLUS, GMappingMapper
 from turtlescout.robot.mapping.motion_model import compose, relative
 from turtlescout.robot.mapping.resampling import (
     effective_sample_size,
@@ -28,6 +29,11 @@ from turtlescout.robot.mapping.tiles import TileStore
 from turtlescout.sim.segment_scan import segment_scan as cast
 
 
+def plus(**fields):
+    """gmapping-plus's parameters with ``fields`` replaced."""
+    return replace(PLUS, **fields)
+
+
 # -- a synthetic room and its scans ----------------------------------------------------
 def scan_of(ranges, stamp: float = 0.0) -> LaserScan:
     return LaserScan(stamp, tb.SCAN_ANGLE_MIN, tb.SCAN_ANGLE_MAX, tb.SCAN_ANGLE_INCREMENT,
@@ -36,7 +42,7 @@ def scan_of(ranges, stamp: float = 0.0) -> LaserScan:
 
 def mapped_room(**params) -> GMappingMapper:
     """A one-particle mapper whose map holds the room, seen all round from three spots."""
-    m = GMappingMapper(GMappingParams(particles=1, **params))
+    m = GMappingMapper(plus(particles=1, **params))
     for k in range(24):
         for x, y in ((0.0, 0.0), (0.3, 0.2), (-0.3, -0.2)):
             pose = (x, y, k * math.pi / 12)
@@ -142,7 +148,7 @@ def test_resampling_keeps_the_count_and_favours_high_weights():
 
 
 def test_filter_resamples_when_n_eff_drops_and_shares_tiles():
-    m = GMappingMapper(GMappingParams(particles=10), seed=1)
+    m = GMappingMapper(plus(particles=10), seed=1)
     drive(m, straight((0.0, 0.0), 0.3, 12))
     m.log_w = np.zeros(10)
     m.log_w[3] = 400.0  # one particle explains the scans far better
@@ -180,8 +186,10 @@ def test_tiles_are_copied_on_write_only():
 def test_registered_and_seeded():
     a = make_mapper("gmapping", seed=4)
     assert isinstance(a, GMappingMapper) and a.name == "gmapping"
-    assert a.params.particles == 30
+    assert a.params == FAITHFUL and a.profile == "course, 80 particles"
     assert make_mapper("gmapping", seed=4).rng.random() == a.rng.random()
+    fast = make_mapper("gmapping-plus-fast")
+    assert fast.params == plus(particles=30) and fast.profile == "fast, 30 particles"
 
 
 def test_a_seeded_run_is_deterministic():
@@ -190,7 +198,7 @@ def test_a_seeded_run_is_deterministic():
 
     runs = []
     for seed in (7, 7, 8):
-        m = GMappingMapper(GMappingParams(particles=8), seed=seed)
+        m = GMappingMapper(plus(particles=8), seed=seed)
         path = straight((-0.5, -0.3), 0.35, 40) + straight((0.25, 0.1), 1.2, 30)
         drive(m, path, odom_noise=wobble(np.random.default_rng(0)))
         runs.append((m.poses.copy(), m.grid().data.copy(), m.pose(), m.stats.updates))
@@ -207,7 +215,7 @@ def spin(pose, n, rate=0.06):
 def test_tracks_the_pose_through_drifting_odometry():
     """Odometry 4 % too long and 5 % over-turning: after a look round and a drive the
     estimate is within a few cm and 2° of the truth; odometry is 0.26 m and 24° off."""
-    m = GMappingMapper(GMappingParams(particles=10), seed=0)
+    m = GMappingMapper(plus(particles=10), seed=0)
     start = (-0.5, -0.3, 0.0)
     end = (start[0] + 0.78 * math.cos(0.3), start[1] + 0.78 * math.sin(0.3), 0.3)
     path = spin(start, 105) + straight(start, 0.3, 40) + spin(end, 30)
@@ -226,7 +234,7 @@ def test_tracks_the_pose_through_drifting_odometry():
 
 
 def test_nan_only_scans_change_nothing():
-    m = GMappingMapper(GMappingParams(particles=6), seed=2)
+    m = GMappingMapper(plus(particles=6), seed=2)
     path = straight((0.0, 0.0), 0.0, 15)
     drive(m, path)
     state = (m.poses.copy(), m.log_w.copy(), m.store.table.copy(), m.stats.updates,
@@ -243,7 +251,7 @@ def test_nan_only_scans_change_nothing():
 
 
 def test_far_beams_only_clear_and_beyond_max_range_are_dropped():
-    m = GMappingMapper(GMappingParams(particles=1, max_urange=3.0, max_range=4.0))
+    m = GMappingMapper(plus(particles=1, max_urange=3.0, max_range=4.0))
     r = np.full(tb.SCAN_BEAMS, np.nan)
     r[300:340] = 3.5  # beyond max_urange: free space up to 3 m, no hit
     r[0:40] = 4.5  # beyond max_range: dropped
@@ -260,7 +268,7 @@ def test_far_beams_only_clear_and_beyond_max_range_are_dropped():
 # -- the bumper layer ------------------------------------------------------------------
 def test_a_pressed_bumper_marks_a_low_wall_the_scan_cannot_see():
     """A low wall 0.02 m ahead of the bumper: the scan sees the room wall beyond it."""
-    m = GMappingMapper(GMappingParams(particles=4))
+    m = GMappingMapper(plus(particles=4))
     pose = (0.0, 0.0, 0.0)
     m.update(cast(pose), Odometry(0.0, *pose), BumperStates())
     assert m.grid().data[m.grid().cell_of(0.2, 0.0)] == OccupancyGrid.FREE  # seen as free
@@ -275,7 +283,7 @@ def test_a_pressed_bumper_marks_a_low_wall_the_scan_cannot_see():
 
 
 def test_a_bumper_against_a_seen_wall_marks_nothing():
-    m = GMappingMapper(GMappingParams(particles=4))
+    m = GMappingMapper(plus(particles=4))
     pose = (2.0 - tb.BASE_RADIUS - 0.005, -0.3, 0.0)  # touching the room's east wall
     far = (pose[0] - 1.0, pose[1], 0.0)  # first see the wall from 1 m away
     m.update(cast(far), Odometry(0.0, *far), BumperStates())

@@ -18,7 +18,7 @@ from turtlescout.commands.common import (
     port,
     positive_float,
 )
-from turtlescout.contest.records import RunStatus
+from turtlescout.contest.records import RunStatus, mapper_label
 from turtlescout.errors import InputError
 
 
@@ -38,7 +38,7 @@ def add_contest_arguments(run, governor_default: str = "strict") -> None:
     """The flags of a contest (world, mapper, noise, governor, outputs), shared by
     ``run`` and ``ros sim``."""
     from turtlescout.contest.runner import GOVERNOR_MODES
-    from turtlescout.robot.mapping.base import DEFAULT_MAPPER
+    from turtlescout.robot.mapping.base import DEFAULT_MAPPER, MAPPERS
     from turtlescout.sim.odometry import NOISE_PROFILES
     from turtlescout.world.families import DEFAULT_FAMILY, FAMILIES
 
@@ -51,7 +51,8 @@ def add_contest_arguments(run, governor_default: str = "strict") -> None:
                      help=f"family of the generated arena: {', '.join(FAMILIES)} "
                           f"(default {DEFAULT_FAMILY})")
     add_gazebo_arguments(run)
-    run.add_argument("--mapper", default=DEFAULT_MAPPER, help=f"mapper (default {DEFAULT_MAPPER})")
+    run.add_argument("--mapper", default=DEFAULT_MAPPER,
+                     help=f"{', '.join(MAPPERS)} or module:Class (default {DEFAULT_MAPPER})")
     run.add_argument("--odometry-noise", default="gazebo", choices=list(NOISE_PROFILES),
                      help="odometry noise profile (default gazebo)")
     run.add_argument("--scan-noise", type=float, default=0.0, metavar="STD",
@@ -220,7 +221,7 @@ def _fmt_time(v) -> str:
 
 def _print_summary(m: dict, out: Path) -> None:
     acc = m.get("map_accuracy")
-    print(f"{m['status']}: {m['controller']} on {m['world']} ({m['mapper']} mapper, "
+    print(f"{m['status']}: {m['controller']} on {m['world']} ({mapper_label(m)} mapper, "
           f"{m['odometry_noise']} odometry, seed {m['seed']})")
     print(f"coverage {100 * m['coverage']:.1f}% of {m['explorable_m2']:.1f} m² explorable, "
           f"map accuracy {'n/a' if acc is None else f'{acc:.3f}'}")

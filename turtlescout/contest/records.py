@@ -69,6 +69,13 @@ def spec_name(spec: Any) -> str:
     return f"{cls.__module__}:{cls.__qualname__}"
 
 
+def mapper_label(metrics: dict) -> str:
+    """The mapper of a run's metrics with its profile, e.g. ``gmapping (course, 80
+    particles)``."""
+    profile = metrics.get("mapper_profile")
+    return f"{metrics.get('mapper')} ({profile})" if profile else str(metrics.get("mapper"))
+
+
 class TrajectoryRow(NamedTuple):
     """One control step of ``RunRecord.trajectory``: every pose in the world frame.
 
@@ -103,6 +110,7 @@ class RunRecord:
     coverage_t: list[float] = field(default_factory=list)
     coverage: list[float] = field(default_factory=list)
     final_map: OccupancyGrid | None = None
+    mapper_profile: str | None = None  # the mapper's parameter profile, if it names one
     referee: Referee | None = None
     scorer: Scorer | None = None
     metrics: dict = field(default_factory=dict)

@@ -73,6 +73,8 @@ class Contest:
             world, SimConfig(config.odometry_noise, config.scan_noise_std, seed=config.seed)
         )
         self.mapper = mapper
+        profile = getattr(mapper, "profile", None)
+        rec.mapper_profile = profile if isinstance(profile, str) else None
         self.controller = controller
         self.progress = progress
         self.watchers = ObserverGroup(list(observers))
@@ -299,6 +301,7 @@ def compute_metrics(rec: RunRecord) -> dict:
         "world_name": cfg.world.name,
         "controller": cfg.controller_name,
         "mapper": cfg.mapper_name,
+        "mapper_profile": rec.mapper_profile,
         "odometry_noise": cfg.odometry_noise,
         "seed": cfg.seed,
         "time_limit_s": cfg.time_limit_s,

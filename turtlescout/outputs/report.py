@@ -11,6 +11,7 @@ from matplotlib.colors import ListedColormap
 from matplotlib.figure import Figure
 from matplotlib.transforms import Affine2D
 
+from turtlescout.contest.records import mapper_label
 from turtlescout.msgs import OccupancyGrid
 from turtlescout.outputs.figures import draw_arena
 
@@ -89,7 +90,7 @@ def save_report(rec: RunRecord, path: Path) -> None:
     ax_map.set_xlim(xmin, xmax)
     ax_map.set_ylim(ymin, ymax)
     ax_map.set_aspect("equal")
-    ax_map.set_title(f"final map ({m.get('mapper')}), accuracy {_fmt(m.get('map_accuracy'))}")
+    ax_map.set_title(f"final map ({mapper_label(m)}), accuracy {_fmt(m.get('map_accuracy'))}")
     ax_map.set_xlabel("x (m)")
 
     curve = np.asarray(m.get("coverage_curve", []), dtype=float).reshape(-1, 2)

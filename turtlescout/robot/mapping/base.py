@@ -33,16 +33,23 @@ def _odometry_mapper(seed: int) -> Mapper:
     return OdometryMapper()
 
 
-def _gmapping_mapper(seed: int) -> Mapper:
-    from turtlescout.robot.mapping.gmapping import GMappingMapper
+def _gmapping(name: str):
+    def build(seed: int) -> Mapper:
+        from turtlescout.robot.mapping.gmapping import make_gmapping
 
-    return GMappingMapper(seed=seed)
+        return make_gmapping(name, seed)
+
+    return build
 
 
-MAPPERS = {"odometry": _odometry_mapper, "gmapping": _gmapping_mapper}
+MAPPERS = {
+    "odometry": _odometry_mapper,
+    **{name: _gmapping(name) for name in
+       ("gmapping", "gmapping-fast", "gmapping-plus", "gmapping-plus-fast")},
+}
 
 
-DEFAULT_MAPPER = "gmapping"
+DEFAULT_MAPPER = "gmapping-plus-fast"
 
 
 def make_mapper(spec, seed: int = 0) -> Mapper:

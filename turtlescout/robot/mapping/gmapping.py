@@ -1,26 +1,38 @@
-"""GMapping-style SLAM: a Rao-Blackwellized particle filter from scan and odometry.
+"""GMapping SLAM: a Rao-Blackwellized particle filter from scan and odometry.
 
 After Grisetti, Stachniss & Burgard, "Improved techniques for grid mapping with
-Rao-Blackwellized particle filters" (IEEE T-RO 2007), and the OpenSLAM GMapping code.
-Every particle carries a robot pose and its own occupancy map. Once the robot has
-driven ``linear_update`` or turned ``angular_update`` since the last processed scan:
+Rao-Blackwellized particle filters" (IEEE T-RO 2007), and the OpenSLAM GMapping code
+as slam_gmapping runs it. Every particle carries a robot pose and its own map.
 
-1. every particle's pose is drawn from the odometry motion model
-   (:mod:`.motion_model`), its heading noise no wider than the odometry's own
-   covariance says;
-2. every particle is scan-matched against its own map by hill climbing
-   (:mod:`.scan_matcher`), and takes the matched pose when its score exceeds
-   ``minimum_score``;
-3. the scan's log-likelihood at that pose is added to the particle's weight;
-4. when ``N_eff = 1 / Σw²`` drops below ``resample_threshold · N`` the particles
-   are resampled (:mod:`.resampling`) and the weights reset;
-5. the scan is integrated into every particle's map (hit and visit counts per
-   cell, as GMapping's ``PointAccumulator``; a cell is occupied when
-   ``hits / visits > occ_thresh``) and into its scan matcher's field
-   (:mod:`.likelihood_field`).
+* At every scan, every particle's pose is drawn from the odometry motion model
+  (:mod:`.motion_model`).
+* Once the robot has driven ``linear_update`` or turned ``angular_update`` since the
+  last processed scan:
+
+  1. every particle is scan-matched against its own map by hill climbing
+     (:mod:`.kernel_matcher`), and takes the matched pose when its score exceeds
+     ``minimum_score``;
+  2. the scan's log-likelihood at that pose is added to the particle's weight;
+  3. when ``N_eff = 1 / Σw²`` drops below ``resample_threshold · N`` the particles
+     are resampled (:mod:`.resampling`) and the weights reset;
+  4. every beam's endpoint is added to every particle's map: hits only, as
+     slam_gmapping (``generateMap`` false), with the mean of each cell's hit points.
+
+* The published map is the best particle's trajectory, every scan re-registered
+  with its free space (:mod:`.trajectory_map`), rebuilt every
+  ``map_update_interval`` s.
 
 Beams: NaN beams are skipped, beams beyond ``max_range`` dropped, and beams beyond
 ``max_urange`` only clear free space up to ``max_urange``.
+
+Two profiles (:data:`PROFILES`): ``gmapping`` is the above with the MIE 443 course's
+launch parameters; ``gmapping-plus`` turns on turtlescout's departures
+(:data:`OPTIONS`), each a field of :class:`GMappingParams` that is off in
+``gmapping``: motion noise per processed scan, particle maps that count free visits,
+a milder no-hit likelihood, GMapping's linear odometry gain, matching only observed
+cells, a strided matcher, the nearest-hit field (:mod:`.likelihood_field`,
+:mod:`.scan_matcher`), thinned map integration, the odometry's heading prior, and
+the bumper layer.
 
 Maps are :class:`~.tiles.TileStore` grids: copy-on-write tiles shared between the
 particles, so that resampling copies tile tables, not grids. Trajectories are a
@@ -46,8 +58,9 @@ import numpy as np
 from turtlescout import turtlebot2 as tb
 from turtlescout.geometry import Pose2D, wrap_angle
 from turtlescout.msgs import BumperStates, LaserScan, OccupancyGrid, Odometry
-from turtlescout.robot.mapping import likelihood_field
+from turtlescout.robot.mapping import kernel_matcher, likelihood_field
 from turtlescout.robot.mapping.bumper_layer import BumperLayer, BumperLayerParams
+from turtlescout.robot.mapping.kernel_matcher import HIT_SUM, KernelMatcher
 from turtlescout.robot.mapping.likelihood_field import NearestPointField
 from turtlescout.robot.mapping.motion_model import compose, relative, sample_motion
 from turtlescout.robot.mapping.resampling import (
@@ -57,18 +70,20 @@ from turtlescout.robot.mapping.resampling import (
 )
 from turtlescout.robot.mapping.scan_matcher import MatchSettings, ScanMatcher
 from turtlescout.robot.mapping.tiles import TileStore
+from turtlescout.robot.mapping.trajectory_map import TrajectoryMap
 
-TURTLEBOT_PARTICLES = 80  # turtlebot_navigation's gmapping.launch.xml
+GMAPPING_NULL_LIKELIHOOD = -0.5  # ScanMatcher::nullLikelihood, divided by lsigma per beam
 
 
 @dataclass(frozen=True)
 class GMappingParams:
     """Every parameter of the filter, named after GMapping's ROS parameters.
 
-    Defaults are the contest's own gmapping launch file (``particles`` 30; the
-    TurtleBot navigation profile uses 80, :data:`TURTLEBOT_PARTICLES`), and
-    GMapping's defaults for what it does not set. Lengths in m, angles in rad,
-    times in s (of the sensor stamps).
+    Defaults are OpenSLAM GMapping with the MIE 443 course's
+    ``mie443_contest1/launch/gmapping.launch``, and slam_gmapping's defaults for what
+    it does not set. Lengths in m, angles in rad, times in s (of the sensor stamps).
+    The fields after ``fullness_threshold`` are turtlescout's departures, all off
+    here; :data:`PLUS` turns them on.
 
     Attributes
     ----------
@@ -82,7 +97,7 @@ class GMappingParams:
         A scan is processed once the robot has driven / turned this much since the
         last one (path length and accumulated turning, as GMapping).
     temporal_update : float
-        ... or this much time has passed; negative: never (GMapping's default).
+        ... or this much time has passed; negative: never.
     map_update_interval : float
         The published map is rebuilt at most this often.
     max_urange, max_range : float
@@ -92,7 +107,7 @@ class GMappingParams:
         Odometry noise (see :mod:`.motion_model`).
     minimum_score : float
         A particle takes its scan-matched pose only when the score exceeds this:
-        GMapping's units, about the number of well-matched beams of the full scan.
+        about the number of well-matched beams.
     resample_threshold : float
         Resample when ``N_eff < resample_threshold · particles``.
     lstep, astep, iterations : float, float, int
@@ -102,70 +117,67 @@ class GMappingParams:
     ogain : float
         Weight tempering: weights ``∝ exp(l / (ogain · particles))``.
     null_likelihood : float
-        Log-likelihood of a beam that finds no occupied cell.
+        Log-likelihood of a beam that finds no occupied cell: GMapping's
+        ``nullLikelihood / lsigma``.
     sigma : float
         Score of a beam: ``exp(-d² / sigma)``, ``d`` its distance (m) to the nearest
-        surface point (GMapping's ``sigma``).
+        mean hit point (GMapping's ``sigma``).
     kernel_size : int
-        An endpoint looks for surface points this many cells around its own cell
-        (GMapping's ``kernelSize``).
-    skip_unknown : bool
-        Scan-match only the beams whose endpoint lies in an observed cell (see
-        :mod:`.scan_matcher`; GMapping matches all).
+        An endpoint looks for occupied cells this many cells around its own cell.
     linear_odometry_reliability, angular_odometry_reliability : float
         Scale a candidate pose's score by ``exp(-k |Δ|²)`` for its distance from
-        the motion model's pose (1/m², 1/rad²; GMapping has them, off). The linear
-        one keeps a view of a single flat wall from sliding the pose along it. The
-        angular one applies when the odometry's covariance is unknown (or
-        ``odometry_yaw_prior`` is off).
+        the motion model's pose (1/m², 1/rad²; off in GMapping).
+    occ_thresh : float
+        A cell is published occupied when ``hits / visits > occ_thresh``.
+    fullness_threshold : float
+        ... and counts as occupied for the scan matcher above this ratio.
+    motion_per_update : bool
+        Draw the motion noise once per processed scan, for the whole increment since
+        the last one (GMapping draws it at every scan).
+    free_visits : bool
+        Particle maps count free visits along the beams (cells can be cleared again),
+        and the best particle's map is the published one; else hits only, and the
+        published map is re-registered from the best trajectory (:mod:`.trajectory_map`).
+    skip_unknown : bool
+        Scan-match only the beams whose endpoint lies in an observed cell.
+    match_stride : int
+        Every k-th beam is scan-matched, standing for k beams.
+    nearest_hit_field : bool
+        Score against the nearest recorded hit point around each cell, precomputed
+        (:mod:`.likelihood_field`, :mod:`.scan_matcher`), instead of GMapping's
+        kernel search over the cells' mean hit points (:mod:`.kernel_matcher`).
+    thin_beams : bool
+        Integrate thinned beams: neighbouring endpoints about ``hit_spacing`` cells
+        apart and free-space samples about ``free_spacing`` cells apart (``free_step``
+        along a beam), rotating from scan to scan, each cell counted once per scan.
+        Else every beam counts.
     odometry_yaw_prior : bool
         When the odometry messages carry a covariance, take the heading prior from
         the variance ``v`` of the increment's yaw (the difference of the messages'
         yaw variances, clamped to ``yaw_variance_min``-``yaw_variance_max``): scale a
-        candidate's score by ``exp(-k Δθ²)``, ``Δθ`` its heading's deviation from the
-        particle's previous heading plus the odometry's turn and
-        ``k = odometry_yaw_weight / v``, and cap the motion model's ``sigma_θ`` at
-        ``√v``.
+        candidate's score by ``exp(-k Δθ²)``, ``k = odometry_yaw_weight / v``, and
+        cap the motion model's ``sigma_θ`` at ``√v`` (see ``docs/gmapping.md``).
     odometry_yaw_weight : float
-        ``k · v`` of the heading prior. Were the score a likelihood it would be 0.5,
-        but GMapping's score is flat: its log falls by only about ``80 Δθ²`` when the
-        whole scan turns (``sigma`` 0.05, endpoints 2 m away), though a match fixes
-        the heading to about 0.1°. The weight is that curvature times a match's
-        heading variance, ``80 · (0.1°)²``, so that the climb ends near the
-        variance-weighted mean of the scan's and the odometry's headings: a gyro's
-        heading (``gazebo``, ``k`` in the thousands) holds, encoder yaw
-        (``realistic``, ``k`` about 2-8) barely pulls. Stronger, the part of every
-        encoder error that the match leaves stays in the map (``0.002`` made the
-        pose error of ``benchmarks/slam.py``'s realistic contests four times worse).
+        ``k · v`` of the heading prior.
     yaw_variance_min, yaw_variance_max : float
-        Clamp of the increment's yaw variance ``v`` (rad²; ``(0.01°)²`` and
-        ``(10°)²``): perfect odometry still lets the scan turn the pose a little,
-        and a huge variance keeps a faint prior.
-    occ_thresh : float
-        A cell is published occupied when ``hits / visits > occ_thresh``.
-    fullness_threshold : float
-        ... and counts as occupied for the likelihood field above this ratio.
-    match_stride : int
-        Every k-th beam is scan-matched (the Kinect's 640 beams are far denser
-        than the map's cells).
+        Clamp of the increment's yaw variance ``v`` (rad²).
+    bump_layer : bool
+        Bumper presses mark the published map (:mod:`.bumper_layer`).
     hit_spacing, free_spacing, free_step : float
-        Beams are thinned so that neighbouring endpoints lie about ``hit_spacing``
-        cells apart and neighbouring free-space samples ``free_spacing`` cells
-        apart, at every range; free-space samples are ``free_step`` cells apart
-        along a beam. The kept beams rotate from scan to scan.
+        The thinning of ``thin_beams`` (cells).
     tile_size : int
         Side (cells) of the copy-on-write map tiles.
     bumper : BumperLayerParams
         Where a bumper press marks the bumper layer.
     """
 
-    particles: int = 30
+    particles: int = 80
     delta: float = 0.05
     size_m: float = 20.0
     linear_update: float = 0.1
     angular_update: float = 0.2
     temporal_update: float = -1.0
-    map_update_interval: float = 1.0
+    map_update_interval: float = 5.0
     max_urange: float = 6.0
     max_range: float = 8.0
     srr: float = 0.01
@@ -179,24 +191,72 @@ class GMappingParams:
     iterations: int = 5
     lsigma: float = 0.075
     ogain: float = 3.0
-    null_likelihood: float = -0.5
+    null_likelihood: float = GMAPPING_NULL_LIKELIHOOD / 0.075
     sigma: float = 0.05
     kernel_size: int = 1
-    skip_unknown: bool = True
-    linear_odometry_reliability: float = 20.0
+    linear_odometry_reliability: float = 0.0
     angular_odometry_reliability: float = 0.0
-    odometry_yaw_prior: bool = True
+    occ_thresh: float = 0.25
+    fullness_threshold: float = 0.1
+    motion_per_update: bool = False
+    free_visits: bool = False
+    skip_unknown: bool = False
+    match_stride: int = 1
+    nearest_hit_field: bool = False
+    thin_beams: bool = False
+    odometry_yaw_prior: bool = False
     odometry_yaw_weight: float = 2.5e-4
     yaw_variance_min: float = 3e-8
     yaw_variance_max: float = 0.03
-    occ_thresh: float = 0.25
-    fullness_threshold: float = 0.1
-    match_stride: int = 8
+    bump_layer: bool = False
     hit_spacing: float = 0.5
     free_spacing: float = 1.0
     free_step: float = 1.0
     tile_size: int = 32
     bumper: BumperLayerParams = field(default_factory=BumperLayerParams)
+
+
+# turtlescout's departures from GMapping, each a named option of ``gmapping-plus``
+OPTIONS: dict[str, dict] = {
+    "motion-per-update": {"motion_per_update": True},
+    "free-visits": {"free_visits": True, "map_update_interval": 1.0},
+    "mild-null-likelihood": {"null_likelihood": -0.5},
+    "linear-odometry-gain": {"linear_odometry_reliability": 20.0},
+    "skip-unknown": {"skip_unknown": True},
+    "strided-matcher": {"match_stride": 8},
+    "nearest-hit-field": {"nearest_hit_field": True},
+    "thin-beams": {"thin_beams": True},
+    "odometry-yaw-prior": {"odometry_yaw_prior": True},
+    "bump-layer": {"bump_layer": True},
+}
+FAITHFUL = GMappingParams()
+PLUS = replace(FAITHFUL, **{k: v for o in OPTIONS.values() for k, v in o.items()})
+FAST_PARTICLES = 30  # the "fast" profiles
+
+
+# Built-in mapper names: their parameters and profile (what the run's outputs call it).
+PROFILES: dict[str, tuple[GMappingParams, str]] = {
+    "gmapping": (FAITHFUL, f"course, {FAITHFUL.particles} particles"),
+    "gmapping-fast": (replace(FAITHFUL, particles=FAST_PARTICLES),
+                      f"fast, {FAST_PARTICLES} particles"),
+    "gmapping-plus": (PLUS, f"course, {PLUS.particles} particles"),
+    "gmapping-plus-fast": (replace(PLUS, particles=FAST_PARTICLES),
+                           f"fast, {FAST_PARTICLES} particles"),
+}
+
+
+def make_gmapping(name: str, seed: int = 0) -> GMappingMapper:
+    """The built-in mapper ``name`` of :data:`PROFILES`."""
+    params, profile = PROFILES[name]
+    return GMappingMapper(params, seed, name=name, profile=profile)
+
+
+def with_options(*names: str, base: GMappingParams = FAITHFUL, **fields) -> GMappingParams:
+    """``base`` with the named :data:`OPTIONS` turned on and ``fields`` replaced."""
+    changes: dict = {}
+    for name in names:
+        changes.update(OPTIONS[name])
+    return replace(base, **changes, **fields)
 
 
 MAX_STRIDE = 64
@@ -210,14 +270,16 @@ def _power_of_two_stride(ratio: np.ndarray) -> np.ndarray:
 
 @dataclass
 class _Beams:
-    """One scan, prepared: local points in the sensor frame, endpoints in the base frame."""
+    """One scan, prepared: map-integration points in the sensor frame, matched beams."""
 
     free_x: np.ndarray
     free_y: np.ndarray
     hit_x: np.ndarray
     hit_y: np.ndarray
-    match_x: np.ndarray  # base frame
+    match_x: np.ndarray  # endpoints, base frame
     match_y: np.ndarray
+    match_angle: np.ndarray  # the same beams, sensor frame
+    match_range: np.ndarray
 
 
 @dataclass
@@ -231,32 +293,41 @@ class FilterStats:
 
 
 class GMappingMapper:
-    """The ``gmapping`` mapper: see the module docstring.
+    """The ``gmapping`` and ``gmapping-plus`` mappers: see the module docstring.
 
     Parameters
     ----------
     params : GMappingParams
+        Default :data:`FAITHFUL`.
     seed : int
         Seeds the filter's random generator (motion noise, resampling).
+    name, profile : str
+        What the run's outputs call this mapper and its parameter profile.
     """
 
-    name = "gmapping"
-
-    def __init__(self, params: GMappingParams | None = None, seed: int = 0):
-        self.params = p = params or GMappingParams()
+    def __init__(self, params: GMappingParams | None = None, seed: int = 0,
+                 name: str = "gmapping", profile: str = "course"):
+        self.params = p = params or FAITHFUL
+        self.name, self.profile = name, profile
         self.rng = np.random.default_rng(seed)
         n = p.particles
         t = p.tile_size
         tiles = int(math.ceil(p.size_m / p.delta / t))
         self.n_cells = tiles * t
         self.origin = -0.5 * self.n_cells * p.delta
-        self.store = TileStore(n, tiles, tiles, t, {
-            "hits": np.float32, "visits": np.float32,
-            likelihood_field.CHANNEL: likelihood_field.CHANNEL_SPEC,
-        })
-        self.field = NearestPointField(self.store, self.origin, p.delta, p.kernel_size,
-                                       observed="visits")
+        if p.nearest_hit_field:
+            channels = {"hits": np.float32, "visits": np.float32,
+                        likelihood_field.CHANNEL: likelihood_field.CHANNEL_SPEC}
+        else:
+            channels = kernel_matcher.CHANNELS
+        self.store = TileStore(n, tiles, tiles, t, channels)
+        self.field = (NearestPointField(self.store, self.origin, p.delta, p.kernel_size,
+                                        observed="visits") if p.nearest_hit_field else None)
         self.bumps = BumperLayer(self.n_cells, self.origin, p.delta, p.bumper)
+        self.published = (None if p.free_visits else
+                          TrajectoryMap(self.n_cells, self.origin, p.delta, tb.SCAN_OFFSET_X,
+                                        p.max_urange, p.max_range))
+        self._scans: list[tuple[np.ndarray, np.ndarray]] = []  # per processed scan
         self.matcher_settings = MatchSettings(
             p.lstep, p.astep, p.iterations, p.sigma, p.lsigma, p.null_likelihood,
             p.skip_unknown,
@@ -273,9 +344,11 @@ class GMappingMapper:
         self._n_nodes = 0
         self._node = np.full(n, -1, dtype=np.intp)
         self._odom: Odometry | None = None
-        self._odom_ref: tuple[float, float, float] | None = None  # odom at the last scan
-        self._odom_ref_var: float | None = None  # and its yaw variance
+        self._odom_ref: tuple[float, float, float] | None = None  # odom the poses are at
+        self._odom_ref_var: float | None = None  # yaw variance at the last processed scan
         self._prev_odom: tuple[float, float, float] | None = None
+        self._ref_at_last_update = (0.0, 0.0, 0.0)  # odom at the last processed scan
+        self._yaw_at_last = np.zeros(n)  # the particles' headings then
         self._travel = self._turn = 0.0  # since the last processed scan
         self._last_stamp = -math.inf
         self._grid: OccupancyGrid | None = None
@@ -288,9 +361,12 @@ class GMappingMapper:
         self._odom = odom
         self._accumulate_motion(odom)
         stamp = scan.stamp if scan is not None else odom.stamp
+        if (scan is not None and not self.params.motion_per_update
+                and self._odom_ref is not None):
+            self._move(odom, None)  # GMapping: at every scan
         if scan is not None and self._due(stamp):
             self._process(scan, odom)
-        if bumpers.any:
+        if bumpers.any and self.params.bump_layer:
             self._press(scan, bumpers)
         if self._dirty and stamp - self._published >= self.params.map_update_interval:
             self._stamp = stamp
@@ -309,7 +385,7 @@ class GMappingMapper:
 
     # -- more outputs ------------------------------------------------------------------
     def pose_tuple(self) -> tuple[float, float, float]:
-        """The best particle's pose composed with the odometry since its last scan."""
+        """The best particle's pose composed with the odometry since it was drawn."""
         o = self._odom
         if self._odom_ref is None:
             return (0.0, 0.0, 0.0) if o is None else (o.x, o.y, o.yaw)
@@ -320,12 +396,16 @@ class GMappingMapper:
     def trajectory(self, particle: int | None = None) -> np.ndarray:
         """A particle's (default: the best one's) trajectory at its processed scans:
         ``(n, 4)`` rows ``t, x, y, yaw`` in the map frame, oldest first."""
-        node = int(self._node[self.best if particle is None else particle])
+        return self._node_data[self._chain(self.best if particle is None else particle)]
+
+    def _chain(self, particle: int) -> list[int]:
+        """A particle's trajectory nodes, oldest first."""
+        node = int(self._node[particle])
         chain = []
         while node >= 0:
             chain.append(node)
             node = int(self._node_parent[node])
-        return self._node_data[chain[::-1]]
+        return chain[::-1]
 
     # -- when to process a scan ------------------------------------------------------
     def _accumulate_motion(self, odom: Odometry) -> None:
@@ -347,6 +427,15 @@ class GMappingMapper:
         )
 
     # -- one filter step ------------------------------------------------------------
+    def _move(self, odom: Odometry, var: float | None) -> None:
+        """Draw every particle's pose from the odometry since the poses' reference."""
+        p = self.params
+        cur = (odom.x, odom.y, odom.yaw)
+        delta = relative(self._odom_ref, cur)
+        self.poses = sample_motion(self.poses, delta, p.srr, p.srt, p.str, p.stt, self.rng,
+                                   math.inf if var is None else math.sqrt(var))
+        self._odom_ref = cur
+
     def _process(self, scan: LaserScan, odom: Odometry) -> None:
         t0 = time.perf_counter()
         beams = self._prepare(scan)
@@ -356,20 +445,25 @@ class GMappingMapper:
         cur = (odom.x, odom.y, odom.yaw)
         if self._odom_ref is None:
             self.poses[:] = cur
+            self._odom_ref = cur
             self._integrate(np.array([0]), beams)
             self.store.table[1:] = self.store.table[0]
         else:
-            delta = relative(self._odom_ref, cur)
             var = self._yaw_increment_variance(odom)
-            yaw_prior = None if var is None else wrap_angle(self.poses[:, 2] + delta[2])
-            self.poses = sample_motion(self.poses, delta, p.srr, p.srt, p.str, p.stt, self.rng,
-                                       math.inf if var is None else math.sqrt(var))
+            if p.motion_per_update:
+                self._move(odom, var)
+            # the heading prior: each particle's heading at the last processed scan
+            # plus the odometry's turn since then
+            turn = relative(self._ref_at_last_update, cur)[2]
+            yaw_prior = None if var is None else wrap_angle(self._yaw_at_last + turn)
             self._match(beams, yaw_prior, var)
             self._maybe_resample()
             self._integrate(np.arange(p.particles), beams)
+        self._scans.append((scan.angles, scan.ranges))
         self._grow_trajectories(scan.stamp)
         self.best = int(np.argmax(self.weight_sum))
-        self._odom_ref = cur
+        self._ref_at_last_update = cur
+        self._yaw_at_last = self.poses[:, 2].copy()
         self._odom_ref_var = odom.yaw_variance
         self._travel = self._turn = 0.0
         self._last_stamp = scan.stamp
@@ -385,31 +479,46 @@ class GMappingMapper:
         if not valid.any():
             return None
         hit = valid & (r <= p.max_urange)
-        k = self.stats.updates  # rotate the subsampling offsets from scan to scan
         idx = np.arange(len(r))
         ca, sa = np.cos(a), np.sin(a)
-        inc = scan.angle_increment  # beam spacing, cells per cell of range
-        # Free space: samples every free_step cells along the beams, short of the end
-        # cell; of the beams only every k-th, k a power of two so that neighbouring
-        # samples stay about free_spacing cells apart at each distance.
-        rf = np.where(valid, np.minimum(r, p.max_urange), 0.0) / p.delta
+        fx = fy = np.empty(0)
+        if p.free_visits:
+            fx, fy = self._free_samples(scan, valid, ca, sa)
+        hb = hit
+        if p.thin_beams:  # every k-th beam, keeping endpoints about hit_spacing cells apart
+            k = self.stats.updates  # rotate the subsampling offsets from scan to scan
+            rc = np.where(hit, r, p.delta) / p.delta
+            stride = _power_of_two_stride(p.hit_spacing / (scan.angle_increment * rc))
+            hb = hit & ((idx - k) % stride == 0)
+        mb = hit & (idx % p.match_stride == 0)
+        return _Beams(
+            fx, fy, r[hb] * ca[hb], r[hb] * sa[hb],
+            tb.SCAN_OFFSET_X + r[mb] * ca[mb], r[mb] * sa[mb], a[mb], r[mb],
+        )
+
+    def _free_samples(self, scan: LaserScan, valid: np.ndarray, ca: np.ndarray,
+                      sa: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Free-space samples every ``free_step`` cells along the beams, short of the
+        end cell; with ``thin_beams`` of the beams only every k-th, k a power of two so
+        that neighbouring samples stay about ``free_spacing`` cells apart at each
+        distance."""
+        p = self.params
+        k = self.stats.updates
+        idx = np.arange(len(scan.ranges))
+        rf = np.where(valid, np.minimum(scan.ranges, p.max_urange), 0.0) / p.delta
         along = np.arange(0.0, float(rf.max()), p.free_step)
-        stride = _power_of_two_stride(p.free_spacing / (inc * np.maximum(along, 1e-9)))
+        if p.thin_beams:
+            stride = _power_of_two_stride(
+                p.free_spacing / (scan.angle_increment * np.maximum(along, 1e-9)))
+        else:
+            stride = np.ones(along.size, dtype=np.int64)
         beams = np.flatnonzero(valid & ((idx - k) % stride.min() == 0))
         keep = (along[None, :] < rf[beams, None] - 0.5) & (
             (beams[:, None] - k) % stride[None, :] == 0
         )
         fi, ft = np.nonzero(keep)
         fr = along[ft] * p.delta
-        fx, fy = ca[beams[fi]] * fr, sa[beams[fi]] * fr
-        # Hits: every k-th beam, keeping endpoints about hit_spacing cells apart.
-        rc = np.where(hit, r, p.delta) / p.delta
-        hb = hit & ((idx - k) % _power_of_two_stride(p.hit_spacing / (inc * rc)) == 0)
-        mb = hit & (idx % p.match_stride == 0)
-        return _Beams(
-            fx, fy, r[hb] * ca[hb], r[hb] * sa[hb],
-            tb.SCAN_OFFSET_X + r[mb] * ca[mb], r[mb] * sa[mb],
-        )
+        return ca[beams[fi]] * fr, sa[beams[fi]] * fr
 
     # -- scan matching and weights --------------------------------------------------
     def _yaw_increment_variance(self, odom: Odometry) -> float | None:
@@ -433,16 +542,32 @@ class GMappingMapper:
         if beams.match_x.size == 0:
             return
         settings = self.matcher_settings
+        k_ang = p.angular_odometry_reliability
         if yaw_variance is not None:
-            settings = replace(settings,
-                               angular_odometry_reliability=p.odometry_yaw_weight / yaw_variance)
-        matcher = ScanMatcher(self.field, beams.match_x, beams.match_y, float(p.match_stride),
-                              settings)
-        matched, score = matcher.optimize(self.poses, yaw_prior)
+            k_ang = p.odometry_yaw_weight / yaw_variance
+            settings = replace(settings, angular_odometry_reliability=k_ang)
+        if p.nearest_hit_field:
+            matcher = ScanMatcher(self.field, beams.match_x, beams.match_y,
+                                  float(p.match_stride), settings)
+            matched, score = matcher.optimize(self.poses, yaw_prior)
+        else:
+            matcher = KernelMatcher(self.store, self.origin, p.delta, tb.SCAN_OFFSET_X,
+                                    beams.match_angle, beams.match_range,
+                                    float(p.match_stride), settings, p.kernel_size,
+                                    p.fullness_threshold)
+            every = np.ones((p.particles, beams.match_range.size), dtype=bool)
+            use = matcher.observed(self.poses) if p.skip_unknown else every
+            centre = self.poses.copy()
+            if yaw_prior is not None:
+                centre[:, 2] = yaw_prior
+            matched, score = matcher.optimize(self.poses, centre, use, k_ang)
         ok = score > p.minimum_score
         self.poses[ok] = matched[ok]
         self.stats.matched += int(ok.sum())
-        loglik, _ = matcher.likelihood_and_score(self.poses)
+        if p.nearest_hit_field:
+            loglik, _ = matcher.likelihood_and_score(self.poses)
+        else:
+            loglik = matcher.likelihoods(self.poses, every)
         self.log_w += loglik
         self.weight_sum += loglik
 
@@ -495,10 +620,20 @@ class GMappingMapper:
         hits = store.cells("hits")
         visits = store.cells("visits")
         thr = p.fullness_threshold
-        before = hits[flat] > thr * visits[flat]
-        visits[flat] += 1.0  # buffered: each cell counts once per scan
         hg, hit_flat, hx, hy = g[is_hit], flat[is_hit], wx[is_hit], wy[is_hit]
-        hits[hit_flat] += 1.0
+        if p.nearest_hit_field:
+            before = hits[flat] > thr * visits[flat]
+        if p.thin_beams:  # buffered: each cell counts once per scan
+            visits[flat] += 1.0
+            hits[hit_flat] += 1.0
+        else:  # every beam counts, as GMapping
+            np.add.at(visits, flat, 1.0)
+            np.add.at(hits, hit_flat, 1.0)
+        if not p.nearest_hit_field:
+            sums = store.cells(HIT_SUM)
+            np.add.at(sums, hit_flat, np.stack([hx, hy, np.ones_like(hx)], axis=1))
+            kernel_matcher.refresh_cells(store, flat, thr)
+            return
         after = hits[flat] > thr * visits[flat]
         # Stamp the field with hit points: in newly occupied cells, and whenever a
         # cell's hit count reaches a power of two (so that the stamps follow the
@@ -555,14 +690,30 @@ class GMappingMapper:
         return hits > self.params.occ_thresh * self.store.cells("visits")[flat]
 
     def scan_map(self, particle: int | None = None) -> np.ndarray:
-        """A particle's (default: the best one's) scan map, -1/0/100, without bumps."""
+        """A particle's (default: the best one's) scan map, -1/0/100, without bumps:
+        its own map with ``free_visits``, else its trajectory re-registered."""
         k = self.best if particle is None else particle
-        hits = self.store.grid("hits", k)
-        visits = self.store.grid("visits", k)
+        if self.published is None:
+            hits = self.store.grid("hits", k)
+            visits = self.store.grid("visits", k)
+        else:
+            tm = self.published
+            if particle is not None and particle != self.best:
+                p = self.params
+                tm = TrajectoryMap(self.n_cells, self.origin, p.delta, tb.SCAN_OFFSET_X,
+                                   p.max_urange, p.max_range)
+            tm.follow(self._chain(k), self._node_pose, self._node_scan)
+            hits, visits = tm.hits, tm.visits
         data = np.where(hits > self.params.occ_thresh * visits, OccupancyGrid.OCCUPIED,
                         OccupancyGrid.FREE).astype(np.int8)
         data[visits == 0] = OccupancyGrid.UNKNOWN
         return data
+
+    def _node_pose(self, node: int) -> np.ndarray:
+        return self._node_data[node, 1:]
+
+    def _node_scan(self, node: int) -> tuple[np.ndarray, np.ndarray]:
+        return self._scans[node // self.params.particles]
 
     def _build_grid(self) -> OccupancyGrid:
         data = self.scan_map()
