@@ -4,7 +4,7 @@
                                    [--controllers frontier] [--out bench/families]
                                    [--workers 2] [--time-limit 900]
 
-Each job is a 900 s contest (gmapping, gazebo odometry, strict governor) played through
+Each job is a 900 s contest (the default mapper, gazebo odometry, strict governor) played through
 the ``turtlescout bench`` sweep, so a stopped run resumes from ``OUT/results.jsonl``.
 Prints, per family and controller: median and minimum coverage, median T95 (never
 reached counts as infinitely late), speed violations, arenas with collisions, median map
@@ -21,9 +21,10 @@ from pathlib import Path
 from turtlescout.bench.jobs import cross_product, generated_arena, parse_names, parse_seed_range
 from turtlescout.bench.results import RESULTS_FILE, read_results
 from turtlescout.bench.sweep import run_sweep
+from turtlescout.robot.mapping.base import DEFAULT_MAPPER
 from turtlescout.world.families import FAMILIES, get_family
 
-# Targets every family must meet (frontier + gmapping).
+# Targets every family must meet (frontier + the default mapper).
 COVERAGE_MEDIAN = 0.99
 COVERAGE_MIN = 0.97
 T95_MEDIAN_S = 300.0
@@ -94,12 +95,13 @@ def main() -> None:
     seeds = parse_seed_range(args.seeds, "--seeds")
     controllers = parse_names(args.controllers, "--controllers")
     arenas = [generated_arena(s, f) for f in families for s in seeds]
-    jobs = cross_product(arenas, controllers, ["gmapping"], ["gazebo"], [0], args.time_limit)
+    jobs = cross_product(arenas, controllers, [DEFAULT_MAPPER], ["gazebo"], [0], args.time_limit)
     run_sweep(jobs, args.out, workers=args.workers, job_timeout_s=max(60.0, args.time_limit),
               progress=not args.quiet)
     by_key = {r["key"]: r for r in read_results(args.out / RESULTS_FILE).rows}
 
-    print(f"{len(seeds)} arenas per family, {args.time_limit:.0f} s, gmapping, gazebo odometry")
+    print(f"{len(seeds)} arenas per family, {args.time_limit:.0f} s, {DEFAULT_MAPPER}, "
+          "gazebo odometry")
     print("| family | controller | cov median | cov min | T95 median | speed viol. "
           "| arenas w/ collisions | accuracy median | pose RMSE median | targets |")
     print("|---|---|---:|---:|---:|---:|---:|---:|---:|---|")

@@ -2,7 +2,7 @@
 
     python3 benchmarks/isolation.py [--arena-seed 0] [--repeats 3] [--time-limit 900]
 
-Plays the default run (frontier + gmapping, 900 s) twice per repeat: with the built-in
+Plays the default run (frontier + the default mapper, 900 s) twice per repeat: with the built-in
 ``frontier`` in the contest's process, and as ``turtlescout.robot.controllers.frontier:
 Frontier``, which ``play()`` runs in a child process as it does every user's
 ``module:Class`` controller. Prints the median wall time of each, their ratio, and

@@ -12,7 +12,7 @@ generation's interpreter (rospy: Debian's python3 or a --system-site-packages ve
 it; rclpy: a venv with the ROS 2 wheels; the two cannot share one):
 
 baseline
-    ``turtlescout.play(arena, Trivial(), "gmapping", governor="off")`` in-process.
+    ``turtlescout.play(arena, Trivial(), MAPPER, governor="off")`` in-process.
     ``Trivial`` drives at 0.2 m/s and turns at 0.5 rad/s while the front range (the
     nearest valid beam within 15 degrees of straight ahead; none valid counts as
     blocked) is under 0.7 m.
@@ -64,7 +64,7 @@ import xmlrpc.client
 from pathlib import Path
 
 TARGET_RTF = 10.0
-MAPPER = "gmapping"
+MAPPER = "gmapping-plus-fast"  # the default mapper (turtlescout is imported late here)
 SPEED = 0.2  # m/s
 TURN_RATE = 0.5  # rad/s
 STOP_DISTANCE = 0.7  # m

@@ -32,6 +32,7 @@ from turtlescout.bench.jobs import Job, generated_arena, run_folder_name
 from turtlescout.bench.results import RESULTS_FILE, read_results
 from turtlescout.bench.sweep import run_sweep
 from turtlescout.contest.referee import IMPOSSIBLE_PENETRATION, IMPOSSIBLE_SPEED
+from turtlescout.robot.mapping.base import DEFAULT_MAPPER
 from turtlescout.turtlebot2 import BASE_RADIUS, BASE_Z_MIN
 from turtlescout.world.families import FAMILIES
 from turtlescout.world.generator import generate_arena
@@ -57,7 +58,7 @@ def soak_jobs(n: int, time_limit_s: float) -> list[Job]:
             controller = f"hostile:{HOSTILE[(i // 10) % len(HOSTILE)]}"
         else:
             controller = BUILT_IN[i % len(BUILT_IN)]
-        mapper = "gmapping" if i % 2 == 0 else "odometry"
+        mapper = DEFAULT_MAPPER if i % 2 == 0 else "odometry"
         jobs.append(Job(arena, controller, mapper, "gazebo", i % 3, time_limit_s))
     return jobs
 

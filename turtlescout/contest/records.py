@@ -70,10 +70,10 @@ def spec_name(spec: Any) -> str:
 
 
 def mapper_label(metrics: dict) -> str:
-    """The mapper of a run's metrics with its profile, e.g. ``gmapping (course, 80
-    particles)``."""
+    """The mapper of a run's metrics with its profile, e.g. ``gmapping [course, 80
+    particles]``."""
     profile = metrics.get("mapper_profile")
-    return f"{metrics.get('mapper')} ({profile})" if profile else str(metrics.get("mapper"))
+    return f"{metrics.get('mapper')} [{profile}]" if profile else str(metrics.get("mapper"))
 
 
 class TrajectoryRow(NamedTuple):

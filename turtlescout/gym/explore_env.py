@@ -52,7 +52,8 @@ class ExploreEnv(gymnasium.Env):
     family : str, optional
         The arena family of a generated arena.
     mapper : str or class
-        ``"odometry"`` (default: fast) or ``"gmapping"``, a ``module:Class`` string or a
+        ``"odometry"`` (default: fast), another built-in name (``"gmapping-plus-fast"``,
+        ...), a ``module:Class`` string or a
         class (not an instance): a fresh mapper is built, with the run seed, every
         episode.
     time_limit_s : float

@@ -58,9 +58,8 @@ import numpy as np
 from turtlescout import turtlebot2 as tb
 from turtlescout.geometry import Pose2D, wrap_angle
 from turtlescout.msgs import BumperStates, LaserScan, OccupancyGrid, Odometry
-from turtlescout.robot.mapping import kernel_matcher, likelihood_field
+from turtlescout.robot.mapping import likelihood_field
 from turtlescout.robot.mapping.bumper_layer import BumperLayer, BumperLayerParams
-from turtlescout.robot.mapping.kernel_matcher import HIT_SUM, KernelMatcher
 from turtlescout.robot.mapping.likelihood_field import NearestPointField
 from turtlescout.robot.mapping.motion_model import compose, relative, sample_motion
 from turtlescout.robot.mapping.resampling import (
@@ -70,7 +69,6 @@ from turtlescout.robot.mapping.resampling import (
 )
 from turtlescout.robot.mapping.scan_matcher import MatchSettings, ScanMatcher
 from turtlescout.robot.mapping.tiles import TileStore
-from turtlescout.robot.mapping.trajectory_map import TrajectoryMap
 
 GMAPPING_NULL_LIKELIHOOD = -0.5  # ScanMatcher::nullLikelihood, divided by lsigma per beam
 
@@ -262,6 +260,14 @@ def with_options(*names: str, base: GMappingParams = FAITHFUL, **fields) -> GMap
 MAX_STRIDE = 64
 
 
+def _compiled():
+    """The numba-compiled modules, imported on first use: gmapping-plus runs without
+    loading numba."""
+    from turtlescout.robot.mapping import kernel_matcher, trajectory_map
+
+    return kernel_matcher, trajectory_map
+
+
 def _power_of_two_stride(ratio: np.ndarray) -> np.ndarray:
     """The largest power of two at most ``ratio`` (between 1 and :data:`MAX_STRIDE`)."""
     e = np.floor(np.log2(np.clip(ratio, 1.0, MAX_STRIDE)))
@@ -319,14 +325,12 @@ class GMappingMapper:
             channels = {"hits": np.float32, "visits": np.float32,
                         likelihood_field.CHANNEL: likelihood_field.CHANNEL_SPEC}
         else:
-            channels = kernel_matcher.CHANNELS
+            channels = _compiled()[0].CHANNELS
         self.store = TileStore(n, tiles, tiles, t, channels)
         self.field = (NearestPointField(self.store, self.origin, p.delta, p.kernel_size,
                                         observed="visits") if p.nearest_hit_field else None)
         self.bumps = BumperLayer(self.n_cells, self.origin, p.delta, p.bumper)
-        self.published = (None if p.free_visits else
-                          TrajectoryMap(self.n_cells, self.origin, p.delta, tb.SCAN_OFFSET_X,
-                                        p.max_urange, p.max_range))
+        self.published = None if p.free_visits else self._trajectory_map()
         self._scans: list[tuple[np.ndarray, np.ndarray]] = []  # per processed scan
         self.matcher_settings = MatchSettings(
             p.lstep, p.astep, p.iterations, p.sigma, p.lsigma, p.null_likelihood,
@@ -551,10 +555,10 @@ class GMappingMapper:
                                   float(p.match_stride), settings)
             matched, score = matcher.optimize(self.poses, yaw_prior)
         else:
-            matcher = KernelMatcher(self.store, self.origin, p.delta, tb.SCAN_OFFSET_X,
-                                    beams.match_angle, beams.match_range,
-                                    float(p.match_stride), settings, p.kernel_size,
-                                    p.fullness_threshold)
+            matcher = _compiled()[0].KernelMatcher(
+                self.store, self.origin, p.delta, tb.SCAN_OFFSET_X, beams.match_angle,
+                beams.match_range, float(p.match_stride), settings, p.kernel_size,
+                p.fullness_threshold)
             every = np.ones((p.particles, beams.match_range.size), dtype=bool)
             use = matcher.observed(self.poses) if p.skip_unknown else every
             centre = self.poses.copy()
@@ -623,17 +627,22 @@ class GMappingMapper:
         hg, hit_flat, hx, hy = g[is_hit], flat[is_hit], wx[is_hit], wy[is_hit]
         if p.nearest_hit_field:
             before = hits[flat] > thr * visits[flat]
-        if p.thin_beams:  # buffered: each cell counts once per scan
-            visits[flat] += 1.0
-            hits[hit_flat] += 1.0
-        else:  # every beam counts, as GMapping
-            np.add.at(visits, flat, 1.0)
-            np.add.at(hits, hit_flat, 1.0)
-        if not p.nearest_hit_field:
-            sums = store.cells(HIT_SUM)
-            np.add.at(sums, hit_flat, np.stack([hx, hy, np.ones_like(hx)], axis=1))
+        if not p.nearest_hit_field:  # the kernel matcher's counts, sums and flags
+            if p.thin_beams:  # buffered: each cell counts once per scan
+                visits[flat] += 1.0
+                hits[hit_flat] += 1.0
+            else:  # every beam counts, as GMapping
+                np.add.at(visits, flat[~is_hit], 1.0)
+            kernel_matcher = _compiled()[0]
+            kernel_matcher.add_hits(store, hit_flat, hx, hy, count=not p.thin_beams)
             kernel_matcher.refresh_cells(store, flat, thr)
             return
+        if p.thin_beams:
+            visits[flat] += 1.0
+            hits[hit_flat] += 1.0
+        else:
+            np.add.at(visits, flat, 1.0)
+            np.add.at(hits, hit_flat, 1.0)
         after = hits[flat] > thr * visits[flat]
         # Stamp the field with hit points: in newly occupied cells, and whenever a
         # cell's hit count reaches a power of two (so that the stamps follow the
@@ -699,15 +708,18 @@ class GMappingMapper:
         else:
             tm = self.published
             if particle is not None and particle != self.best:
-                p = self.params
-                tm = TrajectoryMap(self.n_cells, self.origin, p.delta, tb.SCAN_OFFSET_X,
-                                   p.max_urange, p.max_range)
+                tm = self._trajectory_map()
             tm.follow(self._chain(k), self._node_pose, self._node_scan)
             hits, visits = tm.hits, tm.visits
         data = np.where(hits > self.params.occ_thresh * visits, OccupancyGrid.OCCUPIED,
                         OccupancyGrid.FREE).astype(np.int8)
         data[visits == 0] = OccupancyGrid.UNKNOWN
         return data
+
+    def _trajectory_map(self):
+        p = self.params
+        return _compiled()[1].TrajectoryMap(self.n_cells, self.origin, p.delta,
+                                            tb.SCAN_OFFSET_X, p.max_urange, p.max_range)
 
     def _node_pose(self, node: int) -> np.ndarray:
         return self._node_data[node, 1:]

@@ -203,18 +203,45 @@ CHANNELS = {"hits": np.float32, "visits": np.float32, HIT_SUM: HIT_SUM_SPEC,
             FLAGS: FLAGS_SPEC, MEANS: MEANS_SPEC}
 
 
+@numba.njit(cache=True)
+def _add_hits(hits, visits, sums, flat, x, y, count):
+    for k in range(flat.size):
+        i = flat[k]
+        if count:
+            hits[i] += 1.0
+            visits[i] += 1.0
+        sums[3 * i] += x[k]
+        sums[3 * i + 1] += y[k]
+        sums[3 * i + 2] += 1.0
+
+
+@numba.njit(cache=True)
+def _refresh(flags, means, hits, visits, sums, flat, fullness):
+    for k in range(flat.size):
+        i = flat[k]
+        h, v = hits[i], visits[i]
+        flags[i] = (ABOVE if h > fullness * v else 0) | (FULL if v > 0 and h >= fullness * v
+                                                          else 0)
+        n = sums[3 * i + 2]
+        if n > 0:
+            means[2 * i] = sums[3 * i] / n
+            means[2 * i + 1] = sums[3 * i + 1] / n
+
+
+def add_hits(store: TileStore, flat: np.ndarray, x: np.ndarray, y: np.ndarray,
+             count: bool) -> None:
+    """Add hit points ``(x, y)`` (m) to the :data:`HIT_SUM` of cells ``flat`` (flat
+    pool indices, repeats count each time) and, if ``count``, to their hits and visits."""
+    _add_hits(store.pool["hits"].reshape(-1), store.pool["visits"].reshape(-1),
+              store.pool[HIT_SUM].reshape(-1), flat, x, y, count)
+
+
 def refresh_cells(store: TileStore, flat: np.ndarray, fullness: float) -> None:
     """Derive :data:`FLAGS` and :data:`MEANS` of cells ``flat`` (flat pool indices,
     repeats allowed) from their counts."""
-    flat = np.unique(flat)
-    hits = store.cells("hits")[flat]
-    visits = store.cells("visits")[flat]
-    flags = np.where(hits > fullness * visits, ABOVE, 0) | np.where(
-        (visits > 0) & (hits >= fullness * visits), FULL, 0)
-    store.cells(FLAGS)[flat] = flags
-    sums = store.cells(HIT_SUM)[flat]
-    counted = sums[:, 2] > 0
-    store.cells(MEANS)[flat[counted]] = sums[counted, :2] / sums[counted, 2:]
+    _refresh(store.pool[FLAGS].reshape(-1), store.pool[MEANS].reshape(-1),
+             store.pool["hits"].reshape(-1), store.pool["visits"].reshape(-1),
+             store.pool[HIT_SUM].reshape(-1), flat, fullness)
 
 
 class KernelMatcher:
