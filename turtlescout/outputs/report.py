@@ -90,7 +90,7 @@ def save_report(rec: RunRecord, path: Path) -> None:
     ax_map.set_xlim(xmin, xmax)
     ax_map.set_ylim(ymin, ymax)
     ax_map.set_aspect("equal")
-    ax_map.set_title(f"final map ({mapper_label(m)}), accuracy {_fmt(m.get('map_accuracy'))}")
+    ax_map.set_title(f"final map, accuracy {_fmt(m.get('map_accuracy'))}\n{mapper_label(m)}")
     ax_map.set_xlabel("x (m)")
 
     curve = np.asarray(m.get("coverage_curve", []), dtype=float).reshape(-1, 2)

@@ -66,6 +66,15 @@ def _index(table, g, row, col, n, shift, mask):
 
 
 @numba.njit(cache=True, inline="always")
+def _closer(best, hx, hy, means, i):
+    """``best`` or the squared distance from ``(hx, hy)`` to cell ``i``'s mean, if nearer
+    (``best`` < 0: none yet)."""
+    mx, my = hx - means[2 * i], hy - means[2 * i + 1]
+    d2 = mx * mx + my * my
+    return d2 if best < 0.0 or d2 < best else best
+
+
+@numba.njit(cache=True, inline="always")
 def _nearest(table, flags, means, g, hx, hy, hr, hc, fr, fc, kernel, n, shift, mask):
     """Squared distance from ``(hx, hy)`` to the nearest mean hit point of an occupied
     cell within ``kernel`` of cell ``(hr, hc)`` whose free-side neighbour (offset
@@ -84,12 +93,8 @@ def _nearest(table, flags, means, g, hx, hy, hr, hc, fr, fc, kernel, n, shift, m
         for di in range(-kernel, kernel + 1):
             for dj in range(-kernel, kernel + 1):
                 i = centre + di * width + dj
-                if not flags[i] & ABOVE or flags[i + free] & FULL:
-                    continue
-                mx, my = hx - means[2 * i], hy - means[2 * i + 1]
-                d2 = mx * mx + my * my
-                if best < 0.0 or d2 < best:
-                    best = d2
+                if flags[i] & ABOVE and not flags[i + free] & FULL:
+                    best = _closer(best, hx, hy, means, i)
         return best
     for di in range(-kernel, kernel + 1):
         for dj in range(-kernel, kernel + 1):
@@ -97,12 +102,8 @@ def _nearest(table, flags, means, g, hx, hy, hr, hc, fr, fc, kernel, n, shift, m
             if i < 0 or not flags[i] & ABOVE:
                 continue
             f = _index(table, g, hr + di + fr, hc + dj + fc, n, shift, mask)
-            if f >= 0 and flags[f] & FULL:
-                continue
-            mx, my = hx - means[2 * i], hy - means[2 * i + 1]
-            d2 = mx * mx + my * my
-            if best < 0.0 or d2 < best:
-                best = d2
+            if f < 0 or not flags[f] & FULL:
+                best = _closer(best, hx, hy, means, i)
     return best
 
 
