@@ -208,11 +208,12 @@ def _calls(d):
 
     geometry = {k: float(d[k]) for k in ("angle_min", "angle_max", "angle_increment",
                                           "range_min", "range_max")}
+    index, stamps, ranges, bumpers = (d[k] for k in ("scan_index", "scan_stamp", "ranges",
+                                                     "bumpers"))  # each read decompresses
     for i, row in enumerate(d["odom"]):
-        k = int(d["scan_index"][i])
-        scan = None if k < 0 else LaserScan(float(d["scan_stamp"][k]),
-                                            ranges=d["ranges"][k], **geometry)
-        yield scan, Odometry(*map(float, row[:6])), BumperStates(*map(bool, d["bumpers"][i]))
+        k = int(index[i])
+        scan = None if k < 0 else LaserScan(float(stamps[k]), ranges=ranges[k], **geometry)
+        yield scan, Odometry(*map(float, row[:6])), BumperStates(*map(bool, bumpers[i]))
 
 
 # -- 3. the nearest-hit matcher against GMapping's ------------------------------------------------

@@ -230,3 +230,16 @@ def test_a_faithful_run_names_its_mapper_and_profile(tmp_path):
     assert m["mapper"] == "gmapping" and m["mapper_profile"] == "course, 80 particles"
     assert m["status"] == "completed" and 0.0 < m["coverage"] <= 1.0
     assert make_mapper("gmapping-fast").params.particles == 30
+
+
+@pytest.mark.parametrize("option", list(OPTIONS))
+def test_each_option_alone_maps_the_room(option):
+    """Every option works on top of the faithful filter: a short drive processes scans
+    and publishes a map that knows free and occupied cells."""
+    m = GMappingMapper(with_options(option, particles=4), seed=0)
+    for i in range(40):
+        pose = (0.01 * i, 0.0, 0.05 * i)
+        m.update(cast(pose, stamp=0.1 * i), Odometry(0.1 * i, *pose), BumperStates())
+    grid = m.grid()
+    assert m.stats.updates >= 8
+    assert (grid.data == 0).sum() > 500 and (grid.data == 100).sum() > 50
