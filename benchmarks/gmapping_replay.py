@@ -70,8 +70,9 @@ def profile_params(name: str):
 
 
 # -- recording ---------------------------------------------------------------------
-def record_missing(folder: Path) -> None:
-    missing = [(s, n) for s, n in RUNS if not (folder / f"{s}-{n}.npz").exists()]
+def record_missing(folder: Path, runs: list[str]) -> None:
+    missing = [(s, n) for s, n in RUNS
+               if f"{s}-{n}" in runs and not (folder / f"{s}-{n}.npz").exists()]
     if not missing:
         return
     folder.mkdir(parents=True, exist_ok=True)
@@ -212,8 +213,8 @@ def main() -> None:
     parser.add_argument("--workers", type=int, default=2)
     args = parser.parse_args()
     t0 = time.perf_counter()
-    record_missing(args.inputs)
     runs = [f"{s}-{n}" for s, n in RUNS if args.runs is None or f"{s}-{n}" in args.runs]
+    record_missing(args.inputs, runs)
     jobs = [(str(args.inputs / f"{r}.npz"), p, args.particles)
             for r in runs for p in args.profiles]
     with ProcessPoolExecutor(args.workers) as pool:

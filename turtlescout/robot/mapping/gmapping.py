@@ -463,7 +463,8 @@ class GMappingMapper:
             self._match(beams, yaw_prior, var)
             self._maybe_resample()
             self._integrate(np.arange(p.particles), beams)
-        self._scans.append((scan.angles, scan.ranges))
+        if self.published is not None:  # the scans its trajectories re-register
+            self._scans.append((scan.angles, scan.ranges))
         self._grow_trajectories(scan.stamp)
         self.best = int(np.argmax(self.weight_sum))
         self._ref_at_last_update = cur
