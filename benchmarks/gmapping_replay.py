@@ -148,6 +148,25 @@ def record_inputs(world: World, noise: str, path: Path, time_limit_s: float = 90
 
 
 # -- replaying ---------------------------------------------------------------------
+def recorded_calls(d):
+    """The ``(scan, odom, bumpers)`` of every recorded mapper call, as messages."""
+    geometry = {k: float(d[k]) for k in ("angle_min", "angle_max", "angle_increment",
+                                          "range_min", "range_max")}
+    odom, bumpers, scan_index, ranges, stamps = (  # each read of d decompresses
+        d[k] for k in ("odom", "bumpers", "scan_index", "ranges", "scan_stamp"))
+    for i, row in enumerate(odom):
+        var = row[6]
+        cov = None if not math.isfinite(var) else (0.0,) * 35 + (float(var),)
+        msg = Odometry(*map(float, row[:6]), pose_covariance=cov)
+        k = int(scan_index[i])
+        scan = None
+        if k >= 0:
+            r = ranges[k]
+            r.flags.writeable = False
+            scan = LaserScan(float(stamps[k]), ranges=r, **geometry)
+        yield scan, msg, BumperStates(*(bool(b) for b in bumpers[i]))
+
+
 def replay(job: tuple[str, str, int]) -> dict:
     """Replay recorded inputs ``(path, profile, particles)`` into a mapper; its map's
     accuracy and coverage, pose RMSE and filter time."""
@@ -159,31 +178,15 @@ def replay(job: tuple[str, str, int]) -> dict:
         world = load_world(world_file)
     mapper = GMappingMapper(replace(profile_params(profile), particles=particles), seed=0,
                             name=profile)
-    odom, bumpers, scan_index = d["odom"], d["bumpers"], d["scan_index"]
-    ranges, stamps = d["ranges"], d["scan_stamp"]
-    geometry = {k: float(d[k]) for k in ("angle_min", "angle_max", "angle_increment",
-                                          "range_min", "range_max")}
     true = d["true_pose"]
     errors = []
     t0 = time.perf_counter()
-    for i in range(len(odom)):
-        stamp, x, y, yaw = odom[i, :4]
-        var = odom[i, 6]
-        cov = None if not math.isfinite(var) else (0.0,) * 35 + (float(var),)
-        msg = Odometry(float(stamp), float(x), float(y), float(yaw), float(odom[i, 4]),
-                       float(odom[i, 5]), pose_covariance=cov)
-        k = int(scan_index[i])
-        scan = None
-        if k >= 0:
-            r = ranges[k]
-            r.flags.writeable = False
-            scan = LaserScan(float(stamps[k]), ranges=r, **geometry)
-        left, center, right = (bool(b) for b in bumpers[i])
-        mapper.update(scan, msg, BumperStates(left, center, right))
+    for scan, msg, bumpers in recorded_calls(d):
+        mapper.update(scan, msg, bumpers)
         # the estimate, placed in the world by the start pose, against the truth
         px, py, _ = mapper.pose_tuple()
         wx, wy = world.start.apply(np.array([px]), np.array([py]))
-        j = min(np.searchsorted(true[:, 0], stamp), len(true) - 1)
+        j = min(np.searchsorted(true[:, 0], msg.stamp), len(true) - 1)
         errors.append(math.hypot(wx[0] - true[j, 1], wy[0] - true[j, 2]))
     wall = time.perf_counter() - t0
     grid: OccupancyGrid = mapper.grid() if mapper._grid is not None else mapper._build_grid()

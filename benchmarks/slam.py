@@ -41,7 +41,7 @@ from turtlescout.world.generator import generate_arena
 from turtlescout.world.model import Obstacle, Pose2D, World
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from gmapping_replay import record_inputs, replay
+from gmapping_replay import record_inputs, recorded_calls, replay
 
 PROFILES = ["gmapping", *(f"gmapping+{o}" for o in OPTIONS), "gmapping-plus"]
 
@@ -193,7 +193,7 @@ def memory(args) -> None:
         m = GMappingMapper(replace(PLUS, particles=particles))
         store = m.store
         peak = 0
-        for call in _calls(d):
+        for call in recorded_calls(d):
             m.update(*call)
             peak = max(peak, store.slots_in_use())
         cells = store.tiles_y * store.tiles_x * store.tile**2
@@ -201,19 +201,6 @@ def memory(args) -> None:
         print(f"| {particles} | {peak} ({store.tile_bytes / 1024:.0f} KB each) | "
               f"{peak * store.tile_bytes / 2**20:.1f} | {grid_mb:.1f} | {store.stats.copied} | "
               f"{store.stats.bytes_copied / 2**20:.1f} | {store.stats.kept} |")
-
-
-def _calls(d):
-    from turtlescout.msgs import BumperStates, LaserScan, Odometry
-
-    geometry = {k: float(d[k]) for k in ("angle_min", "angle_max", "angle_increment",
-                                          "range_min", "range_max")}
-    index, stamps, ranges, bumpers = (d[k] for k in ("scan_index", "scan_stamp", "ranges",
-                                                     "bumpers"))  # each read decompresses
-    for i, row in enumerate(d["odom"]):
-        k = int(index[i])
-        scan = None if k < 0 else LaserScan(float(stamps[k]), ranges=ranges[k], **geometry)
-        yield scan, Odometry(*map(float, row[:6])), BumperStates(*map(bool, bumpers[i]))
 
 
 # -- 3. the nearest-hit matcher against GMapping's ------------------------------------------------

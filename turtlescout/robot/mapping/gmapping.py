@@ -626,24 +626,22 @@ class GMappingMapper:
         visits = store.cells("visits")
         thr = p.fullness_threshold
         hg, hit_flat, hx, hy = g[is_hit], flat[is_hit], wx[is_hit], wy[is_hit]
-        if p.nearest_hit_field:
+        kernel = not p.nearest_hit_field
+        if not kernel:
             before = hits[flat] > thr * visits[flat]
-        if not p.nearest_hit_field:  # the kernel matcher's counts, sums and flags
-            if p.thin_beams:  # buffered: each cell counts once per scan
-                visits[flat] += 1.0
-                hits[hit_flat] += 1.0
-            else:  # every beam counts, as GMapping
-                np.add.at(visits, flat[~is_hit], 1.0)
+        if p.thin_beams:  # buffered: each cell counts once per scan
+            visits[flat] += 1.0
+            hits[hit_flat] += 1.0
+        elif kernel:  # every beam counts, as GMapping; add_hits counts the hits
+            np.add.at(visits, flat[~is_hit], 1.0)
+        else:
+            np.add.at(visits, flat, 1.0)
+            np.add.at(hits, hit_flat, 1.0)
+        if kernel:  # the hit points' sums, and the flags and means the matcher reads
             kernel_matcher = _compiled()[0]
             kernel_matcher.add_hits(store, hit_flat, hx, hy, count=not p.thin_beams)
             kernel_matcher.refresh_cells(store, flat, thr)
             return
-        if p.thin_beams:
-            visits[flat] += 1.0
-            hits[hit_flat] += 1.0
-        else:
-            np.add.at(visits, flat, 1.0)
-            np.add.at(hits, hit_flat, 1.0)
         after = hits[flat] > thr * visits[flat]
         # Stamp the field with hit points: in newly occupied cells, and whenever a
         # cell's hit count reaches a power of two (so that the stamps follow the
