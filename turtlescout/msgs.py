@@ -127,11 +127,15 @@ class Odometry:
     @staticmethod
     def planar_covariance(cov_xy_yaw) -> tuple[float, ...]:
         """The 36-value ``pose_covariance`` of a 3x3 ``(x, y, yaw)`` covariance."""
-        c = np.zeros((6, 6))
-        idx = np.array([0, 1, 5])
-        c[np.ix_(idx, idx)] = np.asarray(cov_xy_yaw, float)
-        c[2, 2] = c[3, 3] = c[4, 4] = Odometry.UNMEASURED_VARIANCE
-        return tuple(float(v) for v in c.ravel())
+        (xx, xy, xt), (yx, yy, yt), (tx, ty, tt) = (
+            (float(v) for v in row) for row in cov_xy_yaw)
+        u = Odometry.UNMEASURED_VARIANCE
+        return (xx, xy, 0.0, 0.0, 0.0, xt,
+                yx, yy, 0.0, 0.0, 0.0, yt,
+                0.0, 0.0, u, 0.0, 0.0, 0.0,
+                0.0, 0.0, 0.0, u, 0.0, 0.0,
+                0.0, 0.0, 0.0, 0.0, u, 0.0,
+                tx, ty, 0.0, 0.0, 0.0, tt)
 
 
 @dataclass(frozen=True)

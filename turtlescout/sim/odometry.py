@@ -187,8 +187,10 @@ class OdometryModel:
         return np.array([[xx, xy, xt], [xy, yy, yt], [xt, yt, tt]])
 
     def message(self, stamp: float) -> Odometry:
+        xx, xy, xt, yy, yt, tt = self._cov
         return Odometry(
-            stamp=stamp, x=self.x, y=self.y, yaw=self.yaw,
-            linear_x=self.linear_x, angular_z=self.angular_z,
-            pose_covariance=Odometry.planar_covariance(self.cov),
+            stamp=stamp, x=float(self.x), y=float(self.y), yaw=float(self.yaw),
+            linear_x=float(self.linear_x), angular_z=float(self.angular_z),
+            pose_covariance=Odometry.planar_covariance(((xx, xy, xt), (xy, yy, yt),
+                                                        (xt, yt, tt))),
         )

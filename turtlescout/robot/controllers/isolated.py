@@ -3,9 +3,9 @@
 A user's controller (``module:Class``) is untrusted: in the contest's process it could
 reach the simulator through the garbage collector or the stack frames and move the
 robot. :class:`IsolatedController` runs it in a child process instead. The parent
-sends each :class:`~turtlescout.msgs.Observation` (the map only when it changed); the
-child answers with the command as plain numbers, never a pickle, so that nothing it
-sends can run code in the parent.
+sends each :class:`~turtlescout.msgs.Observation` (packed by :mod:`.wire`; the map,
+pickled, only when it changed); the child answers with the command as plain numbers,
+never a pickle, so that nothing it sends can run code in the parent.
 
 A controller that raises, exits, returns a bad command, or takes longer than
 :data:`STEP_TIMEOUT_S` for one step becomes a :class:`ControllerFailed` in the
@@ -18,6 +18,8 @@ import contextlib
 import gc
 import math
 import os
+import pickle
+import select
 import signal
 import socket
 import struct
@@ -29,6 +31,7 @@ from multiprocessing.connection import Connection
 
 from turtlescout.errors import InputError
 from turtlescout.msgs import Observation, Twist
+from turtlescout.robot.controllers import wire
 from turtlescout.robot.controllers.base import (
     BadCommand,
     ControllerInfo,
@@ -41,10 +44,14 @@ START_TIMEOUT_S = 60.0  # wall seconds to import the module and build the contro
 # A fresh process gives numpy's big temporaries back to the system at every free and
 # page-faults them in again: keep them (glibc), as a long-running contest does.
 CHILD_MALLOC = {"MALLOC_MMAP_THRESHOLD_": str(64 << 20), "MALLOC_TRIM_THRESHOLD_": str(256 << 20)}
-SPIN_S = 0.0005  # wall seconds to poll for a reply before sleeping on it
+# Waking a sleeping process costs a few hundred microseconds on a virtual machine, as
+# much as a whole control step: each side polls (yielding its core) this long first.
+REPLY_SPIN_S = 0.02  # the contest, for the controller's reply
+REQUEST_SPIN_S = 0.02  # the controller, for the contest's next observation
 MAX_TEXT = 4000  # characters of an error message or traceback kept from the child
 _OK = struct.Struct("<Bdd?d")  # kind, linear, angular, has explored_at_s, explored_at_s
 _KIND_OK, _KIND_ERROR = 0, 1
+_PICKLED, _PACKED = b"p", b"o"  # a request's first byte: (kind, payload), or a step's obs
 
 
 class ControllerFailed(Exception):
@@ -79,6 +86,7 @@ class IsolatedController:
             pass_fds=[theirs.fileno()], env=env, stdin=subprocess.DEVNULL)
         theirs.close()
         self._conn = Connection(ours.detach())
+        self._ready = _poller(self._conn)
         self._sent_map = None
         self._send("start", None)  # its answer is read later: the child loads meanwhile
         self._started = False
@@ -95,17 +103,15 @@ class IsolatedController:
 
     def step(self, obs: Observation) -> Twist:
         if obs.map is self._sent_map:  # unchanged: the child keeps the last one it got
-            obs = Observation(obs.time, obs.scan, obs.bumpers, obs.odom, None, obs.pose)
-            send = ("step-same-map", obs)
-        else:
-            self._sent_map = obs.map
-            send = ("step", obs)
-        return self._call(*send, self.step_timeout_s)
+            self._send_bytes(_PACKED + wire.pack(obs))
+            return self._receive("step", self.step_timeout_s)
+        self._sent_map = obs.map
+        return self._call("step", obs, self.step_timeout_s)
 
     def close(self) -> None:
         """Stop the child process (at once if it does not stop by itself)."""
         with contextlib.suppress(OSError, ValueError):
-            self._conn.send(("stop", None))
+            self._conn.send_bytes(_PICKLED + pickle.dumps(("stop", None)))
         try:
             self._process.wait(1.0)
         except subprocess.TimeoutExpired:
@@ -123,8 +129,11 @@ class IsolatedController:
         return self._receive(kind, timeout)
 
     def _send(self, kind: str, payload) -> None:
+        self._send_bytes(_PICKLED + pickle.dumps((kind, payload), pickle.HIGHEST_PROTOCOL))
+
+    def _send_bytes(self, data: bytes) -> None:
         try:
-            self._conn.send((kind, payload))
+            self._conn.send_bytes(data)
         except (OSError, ValueError):
             raise ControllerFailed(self._gone()) from None
 
@@ -139,14 +148,7 @@ class IsolatedController:
         return self._decode(reply)
 
     def _reply_ready(self, timeout: float) -> bool:
-        """Wait for the child's reply: most steps answer within half a millisecond, so
-        poll (yielding the core) that long before sleeping, which costs a wake-up."""
-        deadline = time.perf_counter() + SPIN_S
-        while time.perf_counter() < deadline:
-            if self._conn.poll(0):
-                return True
-            os.sched_yield()
-        return self._conn.poll(timeout)
+        return _wait_readable(self._ready, self._conn, REPLY_SPIN_S, timeout)
 
     def _decode(self, reply: bytes) -> Twist:
         if len(reply) < _OK.size:
@@ -199,11 +201,17 @@ def _serve(target: str, conn: Connection) -> None:
     controller = None
     last_map = None
     gc.set_threshold(20000, 20, 20)  # each message makes a few objects: collect less often
+    ready = _poller(conn)
     while True:
         try:
-            kind, payload = conn.recv()
+            _wait_readable(ready, conn, REQUEST_SPIN_S, None)
+            request = conn.recv_bytes()
         except (EOFError, OSError):
             return
+        if request[:1] == _PACKED:
+            kind, payload = "step-same-map", wire.unpack(request[1:])
+        else:
+            kind, payload = pickle.loads(request[1:])
         if kind == "stop":
             return
         try:
@@ -237,6 +245,24 @@ def _serve(target: str, conn: Connection) -> None:
             conn.send_bytes(reply)
         except OSError:  # the contest is gone
             return
+
+
+def _poller(conn: Connection) -> select.poll:
+    poller = select.poll()
+    poller.register(conn.fileno(), select.POLLIN)
+    return poller
+
+
+def _wait_readable(poller: select.poll, conn: Connection, spin_s: float,
+                   timeout: float | None) -> bool:
+    """Whether ``conn`` has something to read within ``timeout`` seconds (None: wait for
+    ever): polled, yielding the core, for ``spin_s``, then slept on."""
+    deadline = time.perf_counter() + spin_s
+    while time.perf_counter() < deadline:
+        if poller.poll(0):
+            return True
+        os.sched_yield()
+    return conn.poll(timeout)
 
 
 def _ok(cmd: Twist, controller) -> bytes:

@@ -1,0 +1,66 @@
+"""The isolated controller's packing of an observation keeps every field."""
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from turtlescout.geometry import Pose2D
+from turtlescout.msgs import (
+    Bumper,
+    BumperEvent,
+    BumperState,
+    BumperStates,
+    LaserScan,
+    Observation,
+    Odometry,
+)
+from turtlescout.robot.controllers import wire
+
+
+@pytest.mark.parametrize("cls", list(wire.FIELDS))
+def test_every_field_of_every_message_is_packed(cls):
+    assert wire.FIELDS[cls] == tuple(f.name for f in dataclasses.fields(cls))
+
+
+def full_observation() -> Observation:
+    ranges = np.array([0.5, np.nan, 3.25, 9.0, -0.0])
+    scan = LaserScan(1.5, -0.52, 0.51, 0.26, 0.45, 10.0, ranges, "kinect_é")
+    events = (BumperEvent(1.4, Bumper.LEFT, BumperState.PRESSED),
+              BumperEvent(1.45, Bumper.RIGHT, BumperState.RELEASED))
+    odom = Odometry(1.5, 0.25, -1.0, 3.1, 0.2, -0.7, "odom2", "base_link",
+                    tuple(float(i) / 7 for i in range(36)))
+    return Observation(1.5, scan, BumperStates(True, False, True, events), odom, None,
+                       Pose2D(0.3, -0.9, -3.0))
+
+
+def test_an_observation_comes_back_field_for_field():
+    obs = full_observation()
+    back = wire.unpack(wire.pack(obs))
+    assert (back.time, back.bumpers, back.odom, back.pose, back.map) == (
+        obs.time, obs.bumpers, obs.odom, obs.pose, None)
+    assert isinstance(back.bumpers.events[0].bumper, Bumper)
+    scan = dataclasses.replace(back.scan, ranges=None)
+    assert scan == dataclasses.replace(obs.scan, ranges=None)
+    np.testing.assert_array_equal(back.scan.ranges, obs.scan.ranges)
+    assert np.signbit(back.scan.ranges[-1])
+    with pytest.raises(ValueError, match="read-only"):
+        back.scan.ranges[0] = 1.0
+
+
+def test_what_may_be_missing_stays_missing():
+    obs = Observation(0.0, None, BumperStates(), Odometry(0.0, 1.0, 2.0, 0.5))
+    assert wire.unpack(wire.pack(obs)) == obs
+
+
+def test_the_frontier_explorer_plays_the_same_in_its_own_process():
+    from turtlescout import play
+
+    def metrics(spec):
+        result = play(0, spec, time_limit_s=40, odometry_noise="realistic")
+        return {k: v for k, v in result.metrics.items()
+                if k not in ("wall_time_s", "realtime_factor", "controller")}
+
+    inside = metrics("frontier")
+    assert inside["bumps"], "the run should meet a bumper event on the way"
+    assert metrics("turtlescout.robot.controllers.frontier:Frontier") == inside
