@@ -202,17 +202,26 @@ def _controller(spec: Any):
     return load_controller(spec)
 
 
-def check_controller(spec: Any) -> None:
+def check_controller(spec: Any, keep: bool = False) -> Any:
     """Raise :class:`InputError` if ``spec`` names no loadable controller (a user's
-    ``module:Class`` is tried in a child process, as it will be played)."""
+    ``module:Class`` is tried in a child process, as it will be played).
+
+    Returns what to give :func:`play`: ``spec``, or with ``keep=True`` for a user's
+    ``module:Class``, that child process, loaded and waiting for the contest, so that it
+    is not started twice (``play()`` closes it).
+    """
     controller = _controller(spec)
-    if isinstance(controller, IsolatedController):
-        try:
-            controller.wait_started()
-        except ControllerFailed as exc:
-            raise InputError(str(exc)) from None
-        finally:
-            controller.close()
+    if not isinstance(controller, IsolatedController):
+        return spec
+    try:
+        controller.wait_started()
+    except ControllerFailed as exc:
+        controller.close()
+        raise InputError(str(exc)) from None
+    if keep:
+        return controller
+    controller.close()
+    return spec
 
 
 def check_settings(config: RunConfig) -> None:

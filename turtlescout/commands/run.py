@@ -151,17 +151,18 @@ def cmd_run(args) -> int:
     :class:`~turtlescout.errors.InputError`.
     """
     from turtlescout.api import check_controller, play
+    from turtlescout.robot.controllers.isolated import IsolatedController
 
     world = run_world(args)
     with for_flag("--controller"):  # fail fast, before any work, on a bad name
-        check_controller(args.controller)
-    out = check_contest_flags(args)
-    observers = contest_observers(args, out)
-    bar = None if args.quiet else progress_bar(args.time_limit)
-    result = None
+        controller = check_controller(args.controller, keep=True)  # loaded once
+    bar = result = None
     try:
+        out = check_contest_flags(args)
+        observers = contest_observers(args, out)
+        bar = None if args.quiet else progress_bar(args.time_limit)
         result = play(
-            world, args.controller, args.mapper, seed=args.seed, time_limit_s=args.time_limit,
+            world, controller, args.mapper, seed=args.seed, time_limit_s=args.time_limit,
             odometry_noise=args.odometry_noise, scan_noise_std=args.scan_noise,
             governor=args.governor, out=out, observers=observers,
             progress=bar.update if bar else None,
@@ -169,6 +170,8 @@ def cmd_run(args) -> int:
     finally:
         if bar:
             bar.close(result.record.sim_time_s if result else None)
+        if isinstance(controller, IsolatedController):
+            controller.close()  # (play() closes it too; not if it never got that far)
     return report_result(result, args, out, who=f"controller {args.controller}")
 
 

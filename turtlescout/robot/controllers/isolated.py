@@ -71,6 +71,7 @@ class IsolatedController:
 
     def __init__(self, target: str, step_timeout_s: float = STEP_TIMEOUT_S):
         self.target = target
+        self.label = target  # its name in the metrics and recordings
         self.step_timeout_s = step_timeout_s
         self.status: str | None = None
         self.explored_at_s: float | None = None

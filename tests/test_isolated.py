@@ -1,4 +1,5 @@
-"""The isolated controller's packing of an observation keeps every field."""
+"""The isolated controller: its packed observations keep every field, it plays as it
+would in-process, and the CLI starts its process once."""
 
 import dataclasses
 
@@ -64,3 +65,23 @@ def test_the_frontier_explorer_plays_the_same_in_its_own_process():
     inside = metrics("frontier")
     assert inside["bumps"], "the run should meet a bumper event on the way"
     assert metrics("turtlescout.robot.controllers.frontier:Frontier") == inside
+
+
+def test_the_cli_starts_a_user_controller_process_once(tmp_path, monkeypatch, outputs):
+    from turtlescout.cli import main
+    from turtlescout.robot.controllers import isolated
+
+    started = []
+    real_init = isolated.IsolatedController.__init__
+
+    def counting_init(self, *args, **kwargs):
+        started.append(args[0])
+        real_init(self, *args, **kwargs)
+
+    monkeypatch.setattr(isolated.IsolatedController, "__init__", counting_init)
+    spec = "turtlescout.robot.controllers.wander:Wander"
+    out = tmp_path / "run"
+    assert main(["run", "--controller", spec, "--arena-seed", "1", "--time-limit", "5",
+                 "--mapper", "odometry", "--quiet", "--out", str(out)]) == 0
+    assert started == [spec]
+    assert outputs(out)["controller"] == spec
