@@ -97,6 +97,7 @@ class OdometryModel:
         common *= profile.radius_error
         diff *= 0.5 * profile.wheel_mismatch
         self.scale = np.array([1.0 + common - diff, 1.0 + common + diff])  # left, right
+        self._scale = self.scale.tolist()  # (plain floats: it is used every 50 ms)
         self.x = self.y = self.yaw = 0.0
         self.linear_x = self.angular_z = 0.0
         self._cov = (0.0,) * 6  # xx, xy, x-yaw, yy, y-yaw, yaw-yaw
@@ -123,9 +124,10 @@ class OdometryModel:
             self.angular_z = wrap_angle(yaw - self.yaw) / dt if dt > 0 else 0.0
             self.x, self.y, self.yaw = x, y, yaw
             return
-        wheels = np.array([d_left, d_right]) * self.scale
+        wheels = (d_left * self._scale[0], d_right * self._scale[1])
         if p.slip_std > 0.0:
-            wheels *= 1.0 + self.rng.normal(0.0, p.slip_std, size=2)
+            slip_left, slip_right = self.rng.normal(0.0, p.slip_std, size=2).tolist()
+            wheels = (wheels[0] * (1.0 + slip_left), wheels[1] * (1.0 + slip_right))
         dist = 0.5 * (wheels[0] + wheels[1])
         if p.yaw == "encoders":
             dyaw = (wheels[1] - wheels[0]) / tb.WHEEL_SEPARATION

@@ -61,7 +61,7 @@ class TruthState:
     contacts: tuple[Contact, ...]
 
 
-def _yaw_of(quat: np.ndarray) -> float:
+def _yaw_of(quat) -> float:
     w, x, y, z = quat
     return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
 
@@ -95,7 +95,7 @@ class Simulator:
         self._last_cmd_time = -math.inf
         self._wheel_target = np.zeros(2)
         self._wheel_angles = self._read_wheels()
-        self._yaw = _yaw_of(self.data.qpos[3:7])
+        self._yaw = _yaw_of(self.data.qpos[3:7].tolist())
         self._bumper_state = {b: False for b in Bumper}
         self._events: list[BumperEvent] = []
         self._contacts: tuple[Contact, ...] = ()
@@ -127,19 +127,21 @@ class Simulator:
             samples.append(self._after_chunk(chunk_dt))
         return samples
 
-    def _read_wheels(self) -> np.ndarray:
-        return np.array([self.data.qpos[a] for a in self._wheel_qadr])
+    def _read_wheels(self) -> tuple[float, float]:
+        qpos, (left, right) = self.data.qpos, self._wheel_qadr
+        return float(qpos[left]), float(qpos[right])
 
     def _after_chunk(self, dt: float) -> TruthState:
         d = self.data
         x, y = float(d.qpos[0]), float(d.qpos[1])
-        yaw = _yaw_of(d.qpos[3:7])
+        yaw = _yaw_of(d.qpos[3:7].tolist())  # (plain floats: a few times faster here)
         wheels = self._read_wheels()
-        d_wheels = (wheels - self._wheel_angles) * tb.WHEEL_RADIUS
+        d_left = (wheels[0] - self._wheel_angles[0]) * tb.WHEEL_RADIUS
+        d_right = (wheels[1] - self._wheel_angles[1]) * tb.WHEEL_RADIUS
         self._wheel_angles = wheels
         true_dyaw = wrap_angle(yaw - self._yaw)
         self._yaw = yaw
-        self.odom.update(d_wheels[0], d_wheels[1], self._true_relative(x, y, yaw), true_dyaw, dt)
+        self.odom.update(d_left, d_right, self._true_relative(x, y, yaw), true_dyaw, dt)
         self._contacts = self._read_contacts()
         self._update_bumpers(x, y, yaw)
         c, s = math.cos(yaw), math.sin(yaw)
@@ -154,14 +156,13 @@ class Simulator:
         d = self.data
         if d.ncon == 0:
             return ()
-        g1, g2 = d.contact.geom1, d.contact.geom2
+        base = self._base_geom
         lo, hi = self._obstacle_geom0, self._obstacle_geom0 + self._n_obstacles
         contacts = []
-        for k in np.flatnonzero((g1 == self._base_geom) | (g2 == self._base_geom)):
-            other = int(g2[k] if g1[k] == self._base_geom else g1[k])
-            if lo <= other < hi:
-                px, py, pz = d.contact.pos[k]
-                contacts.append(Contact(other - lo, float(px), float(py), float(pz)))
+        for k, (g1, g2) in enumerate(d.contact.geom.tolist()):  # a handful: a plain loop
+            if base in (g1, g2) and lo <= (other := g2 if g1 == base else g1) < hi:
+                px, py, pz = d.contact.pos[k].tolist()
+                contacts.append(Contact(other - lo, px, py, pz))
         return tuple(contacts)
 
     def _update_bumpers(self, x: float, y: float, yaw: float) -> None:
