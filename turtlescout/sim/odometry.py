@@ -143,7 +143,8 @@ class OdometryModel:
         if dt > 0:
             self.linear_x, self.angular_z = dist / dt, dyaw / dt
 
-    def increment_covariance(self, wheels: np.ndarray, dt: float) -> tuple[float, float, float]:
+    def increment_covariance(self, wheels: tuple[float, float], dt: float
+                             ) -> tuple[float, float, float]:
         """Variance of one chunk's driven distance, its covariance with the turn and the
         turn's variance, by the profile's noise model, from the measured wheel
         increments."""
@@ -162,7 +163,8 @@ class OdometryModel:
         # the gyro's (or the truth's) turn, independent of the wheels
         return var_d, 0.0, (p.gyro_noise_std * dt) ** 2 if p.yaw == "gyro" else 0.0
 
-    def _propagate(self, wheels: np.ndarray, dist: float, mid: float, dt: float) -> None:
+    def _propagate(self, wheels: tuple[float, float], dist: float, mid: float,
+                   dt: float) -> None:
         """``P = F P Fᵀ + G Q Gᵀ`` for one chunk, written out (it runs every 50 ms)."""
         xx, xy, xt, yy, yt, tt = self._cov
         c, s = math.cos(mid), math.sin(mid)
