@@ -178,3 +178,15 @@ def test_arena_generate_is_deterministic_and_drawable(tmp_path, capsys):
     # a generated file runs as a world
     assert main(["run", "--world", str(a), "--time-limit", "5", "--out",
                  str(tmp_path / "r"), "--quiet"]) == 0
+
+
+def test_a_reader_that_stops_reading_ends_the_output_quietly(tmp_path):
+    out = tmp_path / "run"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "turtlescout.cli", "run", "--time-limit", "2", "--quiet",
+         "--mapper", "odometry", "--json", "--out", str(out)],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, cwd=tmp_path)
+    proc.stdout.close()  # as `| head -0` would
+    err = proc.stderr.read().decode()
+    assert proc.wait() == 141 and err == "", err
+    assert (out / "metrics.json").is_file()  # the run itself was written

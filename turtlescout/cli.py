@@ -4,10 +4,11 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
 
 from turtlescout.commands import COMMANDS
-from turtlescout.commands.common import EXIT_BAD_INPUT, EXIT_INTERRUPTED
+from turtlescout.commands.common import EXIT_BAD_INPUT, EXIT_BROKEN_PIPE, EXIT_INTERRUPTED
 from turtlescout.errors import InputError
 
 
@@ -26,11 +27,18 @@ def main(argv: list[str] | None = None) -> int:
     """Run the command line ``argv`` (default ``sys.argv[1:]``); return the exit code.
 
     A bad input (:class:`~turtlescout.errors.InputError`) prints a one-line error and
-    returns 2; Ctrl-C returns 130.
+    returns 2; Ctrl-C returns 130; a reader that stops reading (``| head``) ends it
+    quietly with 141, as it would a Unix tool.
     """
     args = build_parser().parse_args(argv)
     try:
-        return args.func(args)
+        code = args.func(args)
+        sys.stdout.flush()  # here, so that a closed pipe is caught below
+        return code
+    except BrokenPipeError:
+        # Nothing more can be said to it; silence the flush at exit too.
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return EXIT_BROKEN_PIPE
     except InputError as exc:
         print(f"turtlescout: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT

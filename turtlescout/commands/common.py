@@ -12,6 +12,7 @@ from turtlescout.errors import InputError
 
 EXIT_BAD_INPUT = 2
 EXIT_INTERRUPTED = 130
+EXIT_BROKEN_PIPE = 141  # 128 + SIGPIPE: what a shell reports for a tool cut off by `| head`
 
 
 def non_negative_int(text: str) -> int:
