@@ -1,8 +1,9 @@
 """A control step's observation as bytes, for the isolated controller's pipe.
 
 :func:`pack` and :func:`unpack` carry an :class:`~turtlescout.msgs.Observation`
-without its map (the map goes by pickle, only when it changed) several times faster
-than pickle, which matters at 10 steps per simulated second. Every field of every
+without its map (the map goes by pickle, only when it changed) in under half of
+pickle's time (about 3 + 8 us against 15 + 14), which matters at 10 steps per
+simulated second. Every field of every
 message is packed: :data:`FIELDS` names them, and a test holds them to the
 dataclasses. The unpacked scan's ``ranges`` is a read-only view of the bytes.
 """
