@@ -96,8 +96,7 @@ class OdometryModel:
         common, diff = np.where(rng.random(2) < 0.5, -1.0, 1.0)
         common *= profile.radius_error
         diff *= 0.5 * profile.wheel_mismatch
-        self.scale = np.array([1.0 + common - diff, 1.0 + common + diff])  # left, right
-        self._scale = self.scale.tolist()  # (plain floats: it is used every 50 ms)
+        self.scale = (float(1.0 + common - diff), float(1.0 + common + diff))  # left, right
         self.x = self.y = self.yaw = 0.0
         self.linear_x = self.angular_z = 0.0
         self._cov = (0.0,) * 6  # xx, xy, x-yaw, yy, y-yaw, yaw-yaw
@@ -124,7 +123,7 @@ class OdometryModel:
             self.angular_z = wrap_angle(yaw - self.yaw) / dt if dt > 0 else 0.0
             self.x, self.y, self.yaw = x, y, yaw
             return
-        wheels = (d_left * self._scale[0], d_right * self._scale[1])
+        wheels = (d_left * self.scale[0], d_right * self.scale[1])
         if p.slip_std > 0.0:
             slip_left, slip_right = self.rng.normal(0.0, p.slip_std, size=2).tolist()
             wheels = (wheels[0] * (1.0 + slip_left), wheels[1] * (1.0 + slip_right))

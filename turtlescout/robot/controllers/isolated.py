@@ -112,7 +112,7 @@ class IsolatedController:
     def close(self) -> None:
         """Stop the child process (at once if it does not stop by itself)."""
         with contextlib.suppress(OSError, ValueError):
-            self._conn.send_bytes(_PICKLED + pickle.dumps(("stop", None)))
+            self._conn.send_bytes(_request("stop", None))
         try:
             self._process.wait(1.0)
         except subprocess.TimeoutExpired:
@@ -130,7 +130,7 @@ class IsolatedController:
         return self._receive(kind, timeout)
 
     def _send(self, kind: str, payload) -> None:
-        self._send_bytes(_PICKLED + pickle.dumps((kind, payload), pickle.HIGHEST_PROTOCOL))
+        self._send_bytes(_request(kind, payload))
 
     def _send_bytes(self, data: bytes) -> None:
         try:
@@ -174,8 +174,7 @@ class IsolatedController:
         return f"the controller process exited (exit code {code})"
 
 
-_NAMES = {"start": "loading the controller", "reset": "reset()", "step": "step()",
-          "step-same-map": "step()"}
+_NAMES = {"start": "loading the controller", "reset": "reset()", "step": "step()"}
 
 
 def main() -> None:
@@ -209,8 +208,8 @@ def _serve(target: str, conn: Connection) -> None:
             request = conn.recv_bytes()
         except (EOFError, OSError):
             return
-        if request[:1] == _PACKED:
-            kind, payload = "step-same-map", wire.unpack(request[1:])
+        if request[:1] == _PACKED:  # a step whose map is the last one sent
+            kind, payload = "step", wire.unpack(request[1:], last_map)
         else:
             kind, payload = pickle.loads(request[1:])
         if kind == "stop":
@@ -223,13 +222,8 @@ def _serve(target: str, conn: Connection) -> None:
                 controller.reset(payload)
                 reply = _ok(Twist(), controller)
             else:
-                obs = payload
-                if kind == "step":
-                    last_map = obs.map
-                else:
-                    obs = Observation(obs.time, obs.scan, obs.bumpers, obs.odom, last_map,
-                                      obs.pose)
-                reply = _ok(checked_command(controller.step(obs)), controller)
+                last_map = payload.map
+                reply = _ok(checked_command(controller.step(payload)), controller)
         except BaseException as exc:  # anything the controller does is reported
             if isinstance(exc, BadCommand):
                 message = str(exc)
@@ -246,6 +240,11 @@ def _serve(target: str, conn: Connection) -> None:
             conn.send_bytes(reply)
         except OSError:  # the contest is gone
             return
+
+
+def _request(kind: str, payload) -> bytes:
+    """A pickled request: ``kind`` (start, reset, step, stop) and its payload."""
+    return _PICKLED + pickle.dumps((kind, payload), pickle.HIGHEST_PROTOCOL)
 
 
 def _poller(conn: Connection) -> select.poll:

@@ -3,9 +3,9 @@
 :func:`pack` and :func:`unpack` carry an :class:`~turtlescout.msgs.Observation`
 without its map (the map goes by pickle, only when it changed) in under half of
 pickle's time (about 3 + 8 us against 15 + 14), which matters at 10 steps per
-simulated second. Every field of every
-message is packed: :data:`FIELDS` names them, and a test holds them to the
-dataclasses. The unpacked scan's ``ranges`` is a read-only view of the bytes.
+simulated second. Every field of every message is packed: :data:`FIELDS` names them,
+and a test holds them to the dataclasses. The unpacked scan's ``ranges`` is a
+read-only view of the bytes.
 """
 
 from __future__ import annotations
@@ -22,6 +22,7 @@ from turtlescout.msgs import (
     BumperStates,
     LaserScan,
     Observation,
+    OccupancyGrid,
     Odometry,
 )
 
@@ -68,8 +69,8 @@ def pack(obs: Observation) -> bytes:
     return b"".join(parts)
 
 
-def unpack(data: bytes) -> Observation:
-    """The observation :func:`pack` made (``map=None``)."""
+def unpack(data: bytes, grid: OccupancyGrid | None = None) -> Observation:
+    """The observation :func:`pack` made, with the map ``grid``."""
     view = memoryview(data)
     time, has_scan, has_pose, has_cov, n_events, left, center, right, n_beams = (
         _HEAD.unpack_from(view))
@@ -96,7 +97,7 @@ def unpack(data: bytes) -> Observation:
         scan = LaserScan(*scan_values, ranges, scan_frame)
     odom = Odometry(*odom_values, frame_id, child_frame_id, cov)
     return Observation(time, scan, BumperStates(left, center, right, tuple(events)), odom,
-                       None, pose)
+                       grid, pose)
 
 
 def _text(text: str) -> bytes:
