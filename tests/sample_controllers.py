@@ -115,3 +115,17 @@ class Sleeps:
 
     def step(self, obs):
         time.sleep(3600)
+
+
+class ChecksReadOnly:
+    """Raises if a step's scan or map could be written to."""
+
+    def reset(self, info):
+        pass
+
+    def step(self, obs):
+        for array in (obs.scan.ranges if obs.scan else None,
+                      obs.map.data if obs.map else None):
+            if array is not None and array.flags.writeable:
+                raise AssertionError("writable input")
+        return Twist(0.1, 0.3)

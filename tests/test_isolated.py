@@ -85,3 +85,13 @@ def test_the_cli_starts_a_user_controller_process_once(tmp_path, monkeypatch, ou
                  "--mapper", "odometry", "--quiet", "--out", str(out)]) == 0
     assert started == [spec]
     assert outputs(out)["controller"] == spec
+
+
+def test_every_step_gives_read_only_scan_and_map_in_either_process(sample_controllers):
+    from sample_controllers import ChecksReadOnly
+
+    from turtlescout import RunStatus, play
+
+    for controller in (ChecksReadOnly(), "sample_controllers:ChecksReadOnly"):
+        result = play(1, controller, time_limit_s=8)
+        assert result.status is RunStatus.COMPLETED, result.error
