@@ -135,6 +135,7 @@ def play(
         governor=governor, referee=referee,
     )
     check_settings(config)
+    _check_play_arguments(out, observers, progress)
     the_mapper = make_mapper(mapper, seed=seed)
     if out is not None:
         from turtlescout.outputs.run_files import check_out_dir
@@ -224,6 +225,23 @@ def check_controller(spec: Any, keep: bool = False) -> Any:
     return spec
 
 
+def _check_play_arguments(out: Any, observers: Any, progress: Any) -> None:
+    """Raise :class:`InputError` for a ``play()`` argument of the wrong kind."""
+    if out is not None and not isinstance(out, str | os.PathLike):
+        raise InputError(f"out: expected a folder path, got {type(out).__name__}")
+    if isinstance(observers, str | bytes) or not isinstance(observers, Sequence):
+        raise InputError(f"observers: expected a sequence of observers, got "
+                         f"{type(observers).__name__}")
+    for k, watcher in enumerate(observers):
+        missing = [m for m in ("on_start", "on_step", "on_end")
+                   if not callable(getattr(watcher, m, None))]
+        if missing:
+            raise InputError(f"observers[{k}]: {type(watcher).__name__} has no "
+                             f"{', '.join(missing)}")
+    if progress is not None and not callable(progress):
+        raise InputError(f"progress: expected a callable or None, got {type(progress).__name__}")
+
+
 def check_settings(config: RunConfig) -> None:
     """Raise :class:`InputError` for a bad setting of ``config`` (before any work)."""
     import math
@@ -240,3 +258,6 @@ def check_settings(config: RunConfig) -> None:
                              f"{'> 0' if name == 'time_limit_s' else '>= 0'}, got {value!r}")
     if isinstance(config.seed, bool) or not isinstance(config.seed, int) or config.seed < 0:
         raise InputError(f"seed: must be an integer >= 0, got {config.seed!r}")
+    if config.referee is not None and not isinstance(config.referee, RefereeConfig):
+        raise InputError(f"referee: expected a RefereeConfig, got "
+                         f"{type(config.referee).__name__}")
