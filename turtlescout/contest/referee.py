@@ -1,6 +1,8 @@
 """The referee: speed rules, collisions, path and the time limit, from ground truth.
 
-It only watches; it never steers the robot.
+It only watches; it never steers the robot. Speeds are measured from the true pose it
+samples (MuJoCo's ``qpos``), not only from the simulated velocity (``qvel``): a pose
+written from outside moves without any velocity, and that is tampering too.
 """
 
 from __future__ import annotations
@@ -22,6 +24,16 @@ EPISODE_GAP_S = 0.2  # a contact gap shorter than this continues the same episod
 IMPOSSIBLE_SPEED = 2.0  # m/s between two truth samples
 IMPOSSIBLE_TURN_RATE = 20.0  # rad/s
 IMPOSSIBLE_PENETRATION = 0.05  # m of the body inside an obstacle
+# Honest motion is what the simulated velocity integrates to; a pose written from outside
+# (``qpos``, slowly enough to pass as speed) moves without it. Over any window of
+# UNEXPLAINED_WINDOW_S, the true pose may stray at most UNEXPLAINED_MOTION from where
+# v_forward took it. Honest strays are contacts (slides and pivots along a wall, which
+# v_forward does not see) and impacts between two samples: at most 0.25 m per 30 s in
+# 170 honest runs (7.5 h, every family, realistic odometry), from controllers ramming
+# and scraping walls at 0.7 m/s with no governor; 0.008 m for frontier, team7 and wander.
+# A drift slower than UNEXPLAINED_MOTION / UNEXPLAINED_WINDOW_S (0.02 m/s) goes unseen.
+UNEXPLAINED_WINDOW_S = 30.0
+UNEXPLAINED_MOTION = 0.6  # m
 
 
 @dataclass(frozen=True)
@@ -94,11 +106,11 @@ class Referee:
         window = self._window(np.asarray(self._t[-100:]))
         lo = max(0, start - window - 1)
         t = np.asarray(self._t[lo:])
-        v = np.asarray(self._v[lo:])
-        if np.abs(v).max() <= min(cfg.near_speed, cfg.max_speed) + cfg.tolerance:
-            return 0.0  # a mean of these speeds breaks neither rule
-        clearance = self.clearance(np.asarray(self._x[lo:]), np.asarray(self._y[lo:]))
-        fast, near = self._too_fast(np.abs(self.smoothed_speed(v, window)), clearance)
+        x, y = np.asarray(self._x[lo:]), np.asarray(self._y[lo:])
+        speed = self._speed(t, x, y, np.asarray(self._v[lo:]), window)
+        if speed.max() <= min(cfg.near_speed, cfg.max_speed) + cfg.tolerance:
+            return 0.0  # breaks neither rule
+        fast, near = self._too_fast(speed, self.clearance(x, y))
         dt = np.diff(t, prepend=t[0])
         keep = (np.arange(lo, n) >= start) & (t <= cfg.time_limit_s + 1e-9)
         return float(dt[(fast | near) & keep].sum())
@@ -123,10 +135,45 @@ class Referee:
         lo = np.maximum(0, idx - window)
         return (csum[idx] - csum[lo]) / (idx - lo)
 
+    def pose_speed(self, t: np.ndarray | None = None, x: np.ndarray | None = None,
+                   y: np.ndarray | None = None, window: int | None = None) -> np.ndarray:
+        """Speed from the true pose alone: the distance from the pose one ``smoothing_s``
+        window earlier (the first pose, early on), over the time between. That is the
+        mean velocity over the window, as :meth:`smoothed_speed` is of ``qvel``."""
+        if t is None:
+            t, x, y = np.asarray(self._t), np.asarray(self._x), np.asarray(self._y)
+        n = len(t)
+        if n == 0:
+            return np.zeros(0)
+        if window is None:
+            window = self._window(t)
+        lo = np.maximum(0, np.arange(n) - window)
+        span = t - t[lo]
+        dist = np.hypot(x - x[lo], y - y[lo])
+        return np.divide(dist, span, out=np.zeros(n), where=span > 0)
+
+    def speed(self) -> np.ndarray:
+        """The speed the rules judge, at every sample: the larger of the speed measured
+        from the true pose and the simulated velocity, each over ``smoothing_s``."""
+        t = np.asarray(self._t)
+        if len(t) == 0:
+            return np.zeros(0)
+        x, y = np.asarray(self._x), np.asarray(self._y)
+        return self._speed(t, x, y, np.asarray(self._v), self._window(t))
+
+    def _speed(self, t: np.ndarray, x: np.ndarray, y: np.ndarray, v: np.ndarray,
+               window: int) -> np.ndarray:
+        # The pose is what counts: it is where the robot went, however it got there. The
+        # velocity is honest evidence too, so no run is judged slower than by it alone.
+        return np.maximum(self.pose_speed(t, x, y, window),
+                          np.abs(self.smoothed_speed(v, window)))
+
     def tampering(self) -> str | None:
         """What the true pose did that no robot can do (None if nothing): a jump faster
         than :data:`IMPOSSIBLE_SPEED` or :data:`IMPOSSIBLE_TURN_RATE` between two
-        samples, or the body :data:`IMPOSSIBLE_PENETRATION` deep inside an obstacle."""
+        samples, the body :data:`IMPOSSIBLE_PENETRATION` deep inside an obstacle, or a
+        pose that strays :data:`UNEXPLAINED_MOTION` from where its simulated velocity
+        took it within :data:`UNEXPLAINED_WINDOW_S` (moved, not driven)."""
         t = np.asarray(self._t)
         if len(t) < 2:
             return None
@@ -145,7 +192,61 @@ class Referee:
         if len(inside):
             k = inside[0]
             return f"the robot was {depth[k]:.2f} m inside an obstacle at t = {t[k]:.2f} s"
-        return None
+        return self._unexplained_motion(t, x, y, yaw, dt)
+
+    def _residuals(self, x, y, yaw, dt) -> tuple[np.ndarray, np.ndarray]:
+        """Each interval's displacement, and its difference from the displacement the
+        velocity integrates to (trapezoidal: v_forward along the heading, sampled at
+        both ends)."""
+        v = np.asarray(self._v)
+        heading = np.column_stack([np.cos(yaw), np.sin(yaw)]) * v[:, None]
+        driven = 0.5 * (heading[1:] + heading[:-1]) * dt[:, None]
+        moved = np.column_stack([np.diff(x), np.diff(y)])
+        return moved, moved - driven
+
+    def stray(self) -> np.ndarray:
+        """How far the true pose strayed from where its simulated velocity took it (m),
+        over the :data:`UNEXPLAINED_WINDOW_S` up to each sample after the first."""
+        t = np.asarray(self._t)
+        if len(t) < 2:
+            return np.zeros(0)
+        dt = np.maximum(np.diff(t), 1e-9)
+        _, residual = self._residuals(np.asarray(self._x), np.asarray(self._y),
+                                      np.asarray(self._yaw), dt)
+        return self._stray(residual, dt)[0]
+
+    @staticmethod
+    def _stray(residual: np.ndarray, dt: np.ndarray) -> tuple[np.ndarray, ...]:
+        """The stray over the window ending at each interval, the windows' first and
+        end intervals, the residuals' running sum and the window in intervals."""
+        window = max(1, int(round(UNEXPLAINED_WINDOW_S / float(np.median(dt)))))
+        csum = np.vstack([np.zeros((1, 2)), np.cumsum(residual, axis=0)])
+        end = np.arange(1, len(residual) + 1)
+        begin = np.maximum(0, end - window)
+        return np.hypot(*(csum[end] - csum[begin]).T), begin, end, csum, window
+
+    def _unexplained_motion(self, t, x, y, yaw, dt) -> str | None:
+        """A pose that strays from where its velocity took it, by more than honest
+        contacts and slips make it stray over the same window."""
+        moved, residual = self._residuals(x, y, yaw, dt)
+        stray, begin, end, csum, window = self._stray(residual, dt)
+        over = np.flatnonzero(stray > UNEXPLAINED_MOTION)
+        if not len(over):
+            return None
+        # Report the window that strays most (among those up to one window after the
+        # first), narrowed to the stretch of it that strays in that direction.
+        k = over[0] + int(np.argmax(stray[over[0]:over[0] + window]))
+        away = (csum[end[k]] - csum[begin[k]]) / stray[k]
+        climb = np.concatenate([[0.0], np.cumsum(residual[begin[k]:end[k]] @ away)])
+        gain = climb - np.minimum.accumulate(climb)
+        b = int(np.argmax(gain >= 0.99 * gain.max()))  # (not the noise after it)
+        a = int(np.flatnonzero(climb[:b + 1] <= climb[b] - 0.99 * gain.max())[-1])
+        a, b = begin[k] + a, begin[k] + b
+        path = float(np.hypot(*moved[a:b].T).sum())
+        driven = float(np.hypot(*(moved[a:b] - residual[a:b]).T).sum())
+        return (f"the true pose moved {path:.2f} m in {t[b] - t[a]:.1f} s from "
+                f"t = {t[a]:.2f} s, but its simulated velocity (its wheels) took it "
+                f"{driven:.2f} m")
 
     def clearance(self, x: np.ndarray | None = None, y: np.ndarray | None = None
                   ) -> np.ndarray:
@@ -176,7 +277,7 @@ class Referee:
         dt = np.diff(t, prepend=t[0] - (t[1] - t[0] if len(t) > 1 else 0.02))
         step = np.hypot(np.diff(x, prepend=x[0]), np.diff(y, prepend=y[0]))
         before = t <= cfg.time_limit_s + 1e-9
-        speed = np.abs(self.smoothed_speed())
+        speed = self.speed()
         fast, near = self._too_fast(speed, self.clearance())
         return {
             "path_length_m": float(step[before].sum()),
