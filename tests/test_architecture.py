@@ -20,19 +20,21 @@ ALLOWED = {
     "turtlebot2": (),
     "geometry": (),
     "msgs": BASE,
+    # The OS-level sandbox for user code (bubblewrap, seccomp, limits): nothing else.
+    "sandbox": ("errors",),
     "world": BASE,
     "sim": (*BASE, "world", "msgs"),
-    "robot": (*BASE, "msgs"),
-    "contest": (*BASE, "world", "sim", "msgs", "robot"),
+    "robot": (*BASE, "msgs", "sandbox"),
+    "contest": (*BASE, "world", "sim", "msgs", "robot", "sandbox"),
     # The ROS bridge turns messages into ROS messages and back: like the robot stack, it
     # never sees the simulator or ground truth.
-    "ros": (*BASE, "msgs", "robot"),
+    "ros": (*BASE, "msgs", "robot", "sandbox"),
     "outputs": (*BASE, "world", "msgs", "contest", "ros"),
-    "api": (*BASE, "world", "sim", "msgs", "robot", "contest", "outputs", "ros"),
-    "bench": (*BASE, "world", "sim", "msgs", "robot", "contest", "outputs", "api"),
-    "gym": (*BASE, "world", "sim", "msgs", "robot", "contest", "outputs", "api"),
+    "api": (*BASE, "world", "sim", "msgs", "robot", "contest", "outputs", "ros", "sandbox"),
+    "bench": (*BASE, "world", "sim", "msgs", "robot", "contest", "outputs", "api", "sandbox"),
+    "gym": (*BASE, "world", "sim", "msgs", "robot", "contest", "outputs", "api", "sandbox"),
     "commands": (*BASE, "world", "sim", "msgs", "robot", "contest", "outputs", "api", "bench",
-                 "ros"),
+                 "ros", "sandbox"),
     "cli": ("errors", "commands"),
 }
 
@@ -125,7 +127,7 @@ def _robot_modules() -> list[Path]:
 
 def test_robot_stack_imports_only_messages_constants_errors_and_geometry():
     allowed = ("turtlescout.robot", "turtlescout.msgs", "turtlescout.turtlebot2",
-               "turtlescout.errors", "turtlescout.geometry")
+               "turtlescout.errors", "turtlescout.geometry", "turtlescout.sandbox")
     offenders = {
         f"{path.relative_to(PACKAGE)} imports {name}"
         for path in _robot_modules()

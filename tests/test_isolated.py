@@ -95,3 +95,29 @@ def test_every_step_gives_read_only_scan_and_map_in_either_process(sample_contro
     for controller in (ChecksReadOnly(), "sample_controllers:ChecksReadOnly"):
         result = play(1, controller, time_limit_s=8)
         assert result.status is RunStatus.COMPLETED, result.error
+
+
+@pytest.mark.parametrize("sandbox", ["auto", "off"])
+def test_a_controller_cannot_print_on_the_contests_stdout(tmp_path, sandbox):
+    import json
+    import subprocess
+    import sys
+
+    (tmp_path / "printer.py").write_text(
+        "from turtlescout.msgs import Twist\n"
+        "class Printer:\n"
+        "    def reset(self, info):\n"
+        "        print('{\"coverage\": 1.0}', flush=True)\n"
+        "    def step(self, obs):\n"
+        "        print('{\"coverage\": 1.0}', flush=True)\n"
+        "        return Twist(0.0, 0.0)\n")
+    done = subprocess.run(
+        [sys.executable, "-m", "turtlescout.cli", "run", "--controller", "printer:Printer",
+         "--time-limit", "1", "--mapper", "odometry", "--quiet", "--json", "--sandbox",
+         sandbox, "--out", str(tmp_path / "run")],
+        cwd=tmp_path, capture_output=True, text=True, timeout=300)
+    assert done.returncode == 0, done.stderr
+    last = json.loads(done.stdout.strip().splitlines()[-1])
+    assert last["controller"] == "printer:Printer" and last["coverage"] < 1.0
+    assert '{"coverage": 1.0}' not in done.stdout
+    assert '{"coverage": 1.0}' in done.stderr  # a student's prints still show

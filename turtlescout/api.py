@@ -21,9 +21,12 @@ from turtlescout.errors import InputError
 from turtlescout.robot.controllers.base import CONTROLLERS, DEFAULT_CONTROLLER, load_controller
 from turtlescout.robot.controllers.isolated import ControllerFailed, IsolatedController
 from turtlescout.robot.mapping.base import DEFAULT_MAPPER, make_mapper
+from turtlescout.robot.mapping.isolated import IsolatedMapper
+from turtlescout.sandbox import check_sandbox
 from turtlescout.world.model import Pose2D, World
 
-__all__ = ["Result", "check_controller", "check_settings", "play", "resolve_world"]
+__all__ = ["Result", "check_controller", "check_settings", "close_parts", "play",
+           "resolve_world"]
 
 
 @dataclass(frozen=True)
@@ -78,6 +81,7 @@ def play(
     out: str | os.PathLike[str] | None = None,
     observers: Sequence[RunObserver] = (),
     progress: Progress | None = None,
+    sandbox: str = "auto",
 ) -> Result:
     """Play one contest and score it.
 
@@ -113,6 +117,12 @@ def play(
         Watch every step (a live view, an MCAP recorder, a pacer).
     progress : callable, optional
         ``progress(sim_time, coverage, realtime_factor)``, once per simulated second.
+    sandbox : str
+        How a user's ``module:Class`` controller or mapper is contained:
+        ``auto`` (default: the OS-level sandbox where bubblewrap works here, else a
+        plain child process and a one-line warning), ``require`` (an
+        :class:`InputError` where it cannot be made) or ``off`` (a plain child
+        process). See :mod:`turtlescout.sandbox`.
 
     Returns
     -------
@@ -136,12 +146,18 @@ def play(
     )
     check_settings(config)
     _check_play_arguments(out, observers, progress)
-    the_mapper = make_mapper(mapper, seed=seed)
-    if out is not None:
-        from turtlescout.outputs.run_files import check_out_dir
+    check_sandbox(sandbox)
+    the_mapper = make_mapper(mapper, seed=seed, sandbox=sandbox)
+    the_controller = None
+    try:
+        if out is not None:
+            from turtlescout.outputs.run_files import check_out_dir
 
-        check_out_dir(Path(out))  # before the contest, not after it
-    the_controller = _controller(controller)
+            check_out_dir(Path(out))  # before the contest, not after it
+        the_controller = _controller(controller, sandbox)
+    except BaseException:
+        close_parts(the_mapper)
+        raise
     watchers = list(observers)
     replay = None
     if out is not None:
@@ -157,8 +173,7 @@ def play(
         except ControllerFailed as exc:  # the user's module or class could not be loaded
             raise InputError(str(exc)) from None
         finally:
-            if isinstance(the_controller, IsolatedController):
-                the_controller.close()
+            close_parts(the_controller, the_mapper)
         if out_dir is not None:
             from turtlescout.outputs.run_files import write_outputs
 
@@ -194,16 +209,23 @@ def resolve_world(world: str | os.PathLike[str] | World | int, family: str | Non
                      f"got {type(world).__name__}")
 
 
-def _controller(spec: Any):
-    """The controller to play: a user's ``module:Class`` runs in its own process (it
-    must not reach the simulator, so its module is never imported here); built-ins,
-    classes and instances run in this one."""
+def _controller(spec: Any, sandbox: str = "auto"):
+    """The controller to play: a user's ``module:Class`` runs in its own process, in
+    the sandbox (it must not reach the simulator, so its module is never imported
+    here); built-ins, classes and instances run in this one."""
     if isinstance(spec, str) and spec not in CONTROLLERS and ":" in spec:
-        return IsolatedController(spec)
+        return IsolatedController(spec, sandbox=sandbox)
     return load_controller(spec)
 
 
-def check_controller(spec: Any, keep: bool = False) -> Any:
+def close_parts(*parts: Any) -> None:
+    """End the child processes of isolated controllers and mappers (others: nothing)."""
+    for part in parts:
+        if isinstance(part, IsolatedController | IsolatedMapper):
+            part.close()
+
+
+def check_controller(spec: Any, keep: bool = False, sandbox: str = "auto") -> Any:
     """Raise :class:`InputError` if ``spec`` names no loadable controller (a user's
     ``module:Class`` is tried in a child process, as it will be played).
 
@@ -211,7 +233,7 @@ def check_controller(spec: Any, keep: bool = False) -> Any:
     ``module:Class``, that child process, loaded and waiting for the contest, so that it
     is not started twice (``play()`` closes it).
     """
-    controller = _controller(spec)
+    controller = _controller(spec, sandbox)
     if not isinstance(controller, IsolatedController):
         return spec
     try:

@@ -80,7 +80,7 @@ def _add_ros_argument(parser) -> None:
 
 def cmd_sim(args) -> int:
     """Play a contest driven by a ROS node; the exit code is ``run``'s."""
-    from turtlescout.api import play
+    from turtlescout.api import close_parts, play
     from turtlescout.commands.run import (
         check_contest_flags,
         contest_observers,
@@ -95,10 +95,14 @@ def cmd_sim(args) -> int:
         NodeProcess,
         RosNodeController,
         faketime_env,
+        node_limits,
     )
     from turtlescout.ros.topics import TOPICS
+    from turtlescout.sandbox import check_sandbox
 
     world = run_world(args)
+    with for_flag("--sandbox"):
+        check_sandbox(args.sandbox)
     with for_flag("--rate"):
         rate = parse_speed(args.rate)  # None: max, in lockstep
     env = None
@@ -108,13 +112,15 @@ def cmd_sim(args) -> int:
         if rate is None:
             raise InputError("--faketime: needs a numeric --rate (max has no fixed pace)")
         env = faketime_env(rate)
-    out = check_contest_flags(args)
-    observers = ([Pacer(rate)] if rate is not None else []) + contest_observers(args, out)
-    graph = connect(args.ros, "turtlescout_sim", use_sim_time=True)  # for the nodes
-    node = None
+    out, mapper = check_contest_flags(args)
+    node = graph = None
     try:
-        if args.node:
-            node = NodeProcess(args.node, env)
+        observers = ([Pacer(rate)] if rate is not None else []) + contest_observers(args, out)
+        graph = connect(args.ros, "turtlescout_sim", use_sim_time=True)  # for the nodes
+        if args.node:  # in the sandbox: the world's files and the run folder hidden
+            hidden = [p for p in (args.world, *(args.model_path or ()), out) if p]
+            node = NodeProcess(args.node, env, sandbox=args.sandbox, hidden=hidden,
+                               limits=node_limits(args.time_limit))
         controller = RosNodeController(
             graph, TOPICS[args.ros], lockstep=rate is None, publish_map=not args.no_map,
             node=node, wait_for_node_s=CONNECT_TIMEOUT_S if node else None)
@@ -122,17 +128,20 @@ def cmd_sim(args) -> int:
         bar = None if args.quiet else progress_bar(args.time_limit)
         result = None
         try:
-            result = play(world, controller, args.mapper, seed=args.seed,
+            result = play(world, controller, mapper, seed=args.seed,
                           time_limit_s=args.time_limit, odometry_noise=args.odometry_noise,
                           scan_noise_std=args.scan_noise, governor=args.governor, out=out,
-                          observers=observers, progress=bar.update if bar else None)
+                          observers=observers, progress=bar.update if bar else None,
+                          sandbox=args.sandbox)
         finally:
             if bar:
                 bar.close(result.record.sim_time_s if result else None)
     finally:
         if node is not None:
             node.stop()
-        graph.close()
+        if graph is not None:
+            graph.close()
+        close_parts(mapper)  # (play() closes it too; not if it never started)
     return report_result(result, args, out, who="node")
 
 

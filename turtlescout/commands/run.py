@@ -39,6 +39,7 @@ def add_contest_arguments(run, governor_default: str = "strict") -> None:
     ``run`` and ``ros sim``."""
     from turtlescout.contest.runner import GOVERNOR_MODES
     from turtlescout.robot.mapping.base import DEFAULT_MAPPER, MAPPERS
+    from turtlescout.sandbox import SANDBOX_MODES
     from turtlescout.sim.odometry import NOISE_PROFILES
     from turtlescout.world.families import DEFAULT_FAMILY, FAMILIES
 
@@ -62,6 +63,10 @@ def add_contest_arguments(run, governor_default: str = "strict") -> None:
                           "walls may hide anywhere, so 0.1 m/s), scan (trust the robot's "
                           "data, up to 0.25 m/s) or off")
     run.add_argument("--seed", type=non_negative_int, default=0, help="run seed (default 0)")
+    run.add_argument("--sandbox", default="auto", choices=SANDBOX_MODES,
+                     help="contain user code (a module:Class controller or mapper, a ROS "
+                          "node) in the OS-level sandbox: auto (default: where bubblewrap "
+                          "works, else a warning), require, or off")
     run.add_argument("--time-limit", type=positive_float, default=tb.TIME_LIMIT_S, metavar="S",
                      help=f"contest length in sim seconds (default {tb.TIME_LIMIT_S:.0f})")
     run.add_argument("--out", type=Path, default=None,
@@ -150,46 +155,49 @@ def cmd_run(args) -> int:
     crashed; bad flags raise
     :class:`~turtlescout.errors.InputError`.
     """
-    from turtlescout.api import check_controller, play
-    from turtlescout.robot.controllers.isolated import IsolatedController
+    from turtlescout.api import check_controller, close_parts, play
+    from turtlescout.sandbox import check_sandbox
 
     world = run_world(args)
+    with for_flag("--sandbox"):
+        check_sandbox(args.sandbox)
     with for_flag("--controller"):  # fail fast, before any work, on a bad name
-        controller = check_controller(args.controller, keep=True)  # loaded once
-    bar = result = None
+        controller = check_controller(args.controller, keep=True,
+                                      sandbox=args.sandbox)  # loaded once
+    bar = result = mapper = None
     try:
-        out = check_contest_flags(args)
+        out, mapper = check_contest_flags(args)
         observers = contest_observers(args, out)
         bar = None if args.quiet else progress_bar(args.time_limit)
         result = play(
-            world, controller, args.mapper, seed=args.seed, time_limit_s=args.time_limit,
+            world, controller, mapper, seed=args.seed, time_limit_s=args.time_limit,
             odometry_noise=args.odometry_noise, scan_noise_std=args.scan_noise,
             governor=args.governor, out=out, observers=observers,
-            progress=bar.update if bar else None,
+            progress=bar.update if bar else None, sandbox=args.sandbox,
         )
     finally:
         if bar:
             bar.close(result.record.sim_time_s if result else None)
-        if isinstance(controller, IsolatedController):
-            controller.close()  # (play() closes it too; not if it never got that far)
+        close_parts(controller, mapper)  # (play() closes them too; not if it never started)
     return report_result(result, args, out, who=f"controller {args.controller}")
 
 
-def check_contest_flags(args) -> Path:
+def check_contest_flags(args) -> tuple[Path, object]:
     """Check ``--scan-noise``, ``--mapper`` and ``--out`` before the contest; the run
-    folder (``--out``, default ``runs/<timestamp>/``)."""
+    folder (``--out``, default ``runs/<timestamp>/``) and the mapper to play (a user's
+    ``module:Class`` loaded once, in its sandbox, here)."""
     from turtlescout.outputs.run_files import check_out_dir
-    from turtlescout.robot.mapping.base import make_mapper
+    from turtlescout.robot.mapping.base import check_mapper
 
     with for_flag("--scan-noise"):
         if not (math.isfinite(args.scan_noise) and args.scan_noise >= 0):
             raise InputError("must be a number >= 0")
-    with for_flag("--mapper"):
-        make_mapper(args.mapper)
     out = args.out or Path("runs") / time.strftime("%Y%m%d-%H%M%S")
     with for_flag("--out"):
         check_out_dir(out)  # now, not after the contest; and --record may go inside it
-    return out
+    with for_flag("--mapper"):
+        mapper = check_mapper(args.mapper, seed=args.seed, keep=True, sandbox=args.sandbox)
+    return out, mapper
 
 
 def report_result(result, args, out: Path, who: str) -> int:

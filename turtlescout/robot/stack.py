@@ -18,7 +18,8 @@ from turtlescout.robot.controllers.base import (
     checked_command,
 )
 from turtlescout.robot.controllers.isolated import ControllerFailed
-from turtlescout.robot.mapping.base import Mapper
+from turtlescout.robot.mapping.base import Mapper, is_users
+from turtlescout.robot.mapping.isolated import MapperFailed
 from turtlescout.robot.safety.governor import GovernorConfig, SpeedGovernor
 
 
@@ -31,6 +32,12 @@ class ControllerError(Exception):
     def __init__(self, message: str, traceback: str | None = None):
         super().__init__(message)
         self.traceback = traceback
+
+
+class MapperError(ControllerError):
+    """A user's mapper raised, hung, exited or answered nonsense: the user's fault, as a
+    controller's is (a run that ends with it is a ``controller-error``). A built-in
+    mapper's fault is not one: it is turtlescout's."""
 
 
 @dataclass
@@ -58,6 +65,7 @@ class RobotStack:
     ):
         self.controller = controller
         self.mapper = mapper
+        self._users_mapper = is_users(mapper)  # its exceptions are the user's fault
         self.info = info
         if governor is None or governor is True:
             governor = SpeedGovernor(GovernorConfig(time_limit_s=info.time_limit_s))
@@ -73,16 +81,25 @@ class RobotStack:
     def sense(
         self, time: float, scan: LaserScan | None, bumpers: BumperStates, odom: Odometry
     ) -> Observation:
-        """Update the map with the messages and return what a controller sees."""
-        self.mapper.update(scan, odom, bumpers)
-        return Observation(
-            time=time,
-            scan=scan,
-            bumpers=bumpers,
-            odom=odom,
-            map=self.mapper.grid(),
-            pose=self.mapper.pose(),
-        )
+        """Update the map with the messages and return what a controller sees (raises
+        :class:`MapperError` if a user's mapper fails)."""
+        mapper, call = self.mapper, "update()"
+        try:
+            mapper.update(scan, odom, bumpers)
+            call = "grid()"
+            grid = mapper.grid()
+            call = "pose()"
+            pose = mapper.pose()
+        except MapperFailed as exc:  # in its own process: the message names the call
+            raise MapperError(f"mapper {mapper_name(mapper)}: {exc}", exc.traceback) from exc
+        except (Exception, SystemExit) as exc:
+            if not self._users_mapper:
+                raise
+            what = (f"called sys.exit({exc.code!r})" if isinstance(exc, SystemExit)
+                    else f"raised {type(exc).__name__}: {exc}")
+            raise MapperError(f"mapper {mapper_name(mapper)}: {call} {what}") from exc
+        return Observation(time=time, scan=scan, bumpers=bumpers, odom=odom, map=grid,
+                           pose=pose)
 
     def decide(self, obs: Observation) -> Twist:
         """The controller's command, checked (raises :class:`ControllerError`)."""
@@ -104,6 +121,15 @@ class RobotStack:
     ) -> StepResult:
         obs = self.sense(time, scan, bumpers, odom)
         return StepResult(self.govern(obs, self.decide(obs)), obs)
+
+
+def mapper_name(mapper) -> str:
+    """A mapper's name for an error: its ``label``, else ``module:Class``."""
+    label = getattr(mapper, "label", None)
+    if isinstance(label, str):
+        return label
+    cls = type(mapper)
+    return f"{cls.__module__}:{cls.__qualname__}"
 
 
 def check_command(cmd) -> Twist:

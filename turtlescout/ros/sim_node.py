@@ -5,6 +5,15 @@ each step it publishes the observation's messages (scan, odometry, bumper events
 tf, the mapper's map, the clock) and answers with the node's latest velocity
 command, zero once none came for the Kobuki's 0.6 s. In lockstep (``--rate max``)
 it waits, each step, for the node's next command before the simulation goes on.
+
+A node that ``ros sim -- COMMAND`` starts runs in the sandbox
+(:mod:`turtlescout.sandbox`): its own pid, mount, IPC and UTS namespaces, the host's
+filesystem read-only with the world file, the model path and the run folder hidden,
+limits, and death with the contest. It shares the host's network: ROS 1's master and
+the bridge's TCPROS ports, and ROS 2's DDS discovery, are on the host's loopback. Its
+shared memory is its own, so its Fast DDS is told to use UDP only (for
+``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``, which adds shared memory, by a profile of
+the same, loopback-only discovery without it).
 """
 
 from __future__ import annotations
@@ -15,10 +24,12 @@ import shutil
 import signal
 import subprocess
 import sys
+import tempfile
 import threading
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from pathlib import Path
 
 from turtlescout import turtlebot2 as tb
 from turtlescout.errors import InputError
@@ -26,11 +37,18 @@ from turtlescout.msgs import Observation, Twist
 from turtlescout.robot.controllers.base import ControllerInfo
 from turtlescout.ros.graph import RosGraph
 from turtlescout.ros.topics import TopicMap, robot_transforms
+from turtlescout.sandbox import Limits, check_sandbox, interrupt, limit_hit, spawn, stop
+from turtlescout.sandbox.bwrap import HOME
 
 LOCKSTEP_WAIT_S = 0.1  # wall seconds a lockstep step waits for the node's command
 CONNECT_TIMEOUT_S = 60.0  # wall seconds a started node has to join the graph
 MAP_PERIOD_S = 1.0  # sim seconds between /map messages
 STOP_GRACE_S = 5.0  # wall seconds a node gets to exit after SIGINT
+# Variables whose folders a node may need to read (its workspaces, its libraries).
+PATH_VARIABLES = ("PATH", "LD_LIBRARY_PATH", "PYTHONPATH", "ROS_PACKAGE_PATH",
+                  "CMAKE_PREFIX_PATH", "AMENT_PREFIX_PATH", "COLCON_PREFIX_PATH",
+                  "PKG_CONFIG_PATH", "ROSLISP_PACKAGE_DIRECTORIES", "ROS_ROOT", "ROS_ETC_DIR",
+                  "VIRTUAL_ENV")
 
 
 class NodeFailed(RuntimeError):
@@ -46,36 +64,159 @@ class CommandLog:
     count: int = 0
 
 
-class NodeProcess:
-    """A node started by ``ros sim -- COMMAND...``, optionally under libfaketime."""
+def node_limits(time_limit_s: float = tb.TIME_LIMIT_S) -> Limits:
+    """A node's sandbox limits: 4 GiB, four busy cores' CPU time over the contest (at
+    least 1800 s), and 512 tasks (a ROS node has many threads)."""
+    return Limits(memory_bytes=4 << 30, cpu_seconds=max(1800, int(4 * time_limit_s)),
+                  processes=512)
 
-    def __init__(self, command: Sequence[str], env: dict[str, str] | None = None):
+
+def node_paths(command: Sequence[str], env: dict[str, str]) -> list[Path]:
+    """What a node may need to read besides the host's system: its executable, the files
+    its command names, the folders of its path variables and the working folder
+    (bound anew when the sandbox would hide them, as it does ``/tmp``)."""
+    found = [shutil.which(command[0], path=env.get("PATH")) or command[0], *command[1:],
+             os.getcwd()]
+    found += [p for name in PATH_VARIABLES for p in env.get(name, "").split(os.pathsep)]
+    return [Path(p).absolute() for p in dict.fromkeys(found) if p and os.path.exists(p)]
+
+
+def _to_hide(paths: Sequence[Path], needs: Sequence[Path]) -> list[Path]:
+    """``paths``; one that does not exist yet (the run folder) by the nearest folder
+    above it that does, unless the node needs that folder (the working folder)."""
+    out = []
+    for path in paths:
+        path = Path(path).absolute()
+        if not path.exists():
+            path = next((p for p in path.parents if p.exists()), Path("/"))
+            if path == Path("/") or any(n.is_relative_to(path) for n in needs):
+                continue
+        out.append(path)
+    return out
+
+
+# ROS 2 LOCALHOST discovery (unicast peers on 127.0.0.1, no multicast) without the
+# shared-memory transport rmw_fastrtps adds to it: the sandbox's /dev/shm is its own.
+FASTDDS_LOCALHOST_UDP = """<?xml version="1.0" encoding="UTF-8"?>
+<dds xmlns="http://www.eprosima.com">
+  <profiles>
+    <transport_descriptors>
+      <transport_descriptor>
+        <transport_id>turtlescout_udp_localhost</transport_id>
+        <type>UDPv4</type>
+        <interfaceWhiteList><address>127.0.0.1</address></interfaceWhiteList>
+        <maxInitialPeersRange>32</maxInitialPeersRange>
+      </transport_descriptor>
+    </transport_descriptors>
+    <participant profile_name="turtlescout_sandboxed_node" is_default_profile="true">
+      <rtps>
+        <userTransports><transport_id>turtlescout_udp_localhost</transport_id></userTransports>
+        <useBuiltinTransports>false</useBuiltinTransports>
+        <builtin>
+          <metatrafficUnicastLocatorList><locator/></metatrafficUnicastLocatorList>
+          <initialPeersList>
+            <locator><udpv4><address>127.0.0.1</address></udpv4></locator>
+          </initialPeersList>
+        </builtin>
+      </rtps>
+    </participant>
+  </profiles>
+</dds>
+"""
+PROFILE_VARIABLES = ("FASTDDS_DEFAULT_PROFILES_FILE", "FASTRTPS_DEFAULT_PROFILES_FILE")
+
+
+def _localhost_only(env: dict[str, str]) -> bool:
+    return (env.get("ROS_AUTOMATIC_DISCOVERY_RANGE") == "LOCALHOST"
+            or env.get("ROS_LOCALHOST_ONLY") == "1")
+
+
+class NodeProcess:
+    """A node started by ``ros sim -- COMMAND...``, optionally under libfaketime, in the
+    sandbox unless ``sandbox`` is ``off`` (see :mod:`turtlescout.sandbox`).
+
+    ``hidden``: files and folders the node must not see (the world file, the run
+    folder); ``limits``: the sandbox's (default :func:`node_limits`).
+    """
+
+    def __init__(self, command: Sequence[str], env: dict[str, str] | None = None,
+                 sandbox: str = "auto", hidden: Sequence[Path] = (),
+                 limits: Limits | None = None):
         if not command:
             raise InputError("--: no command given after --")
         if shutil.which(command[0]) is None and not os.path.exists(command[0]):
             raise InputError(f"{command[0]}: command not found")
         self.command = list(command)
-        self.proc = subprocess.Popen(self.command, env=env, start_new_session=True)
+        self.sandboxed = check_sandbox(sandbox)
+        self._profile: Path | None = None
+        if not self.sandboxed:
+            self.proc = subprocess.Popen(self.command, env=env, start_new_session=True)
+            return
+        base = dict(os.environ if env is None else env)
+        # Logs and caches go to the sandbox's own HOME (the host's is read-only there);
+        # ROS 2's Fast DDS talks UDP only: the sandbox's shared memory is its own.
+        node_env = {"FASTDDS_BUILTIN_TRANSPORTS": "UDPv4", **base,
+                    "ROS_HOME": f"{HOME}/.ros", "ROS_LOG_DIR": f"{HOME}/.ros/log"}
+        needs = node_paths(self.command, base)
+        if _localhost_only(base) and not any(base.get(v) for v in PROFILE_VARIABLES):
+            fd, name = tempfile.mkstemp(prefix="turtlescout-fastdds-", suffix=".xml")
+            with os.fdopen(fd, "w") as f:
+                f.write(FASTDDS_LOCALHOST_UDP)
+            os.chmod(name, 0o644)  # the node's uid reads it
+            self._profile = Path(name)
+            needs.append(self._profile)
+            node_env.pop("ROS_LOCALHOST_ONLY", None)
+            node_env.update(ROS_AUTOMATIC_DISCOVERY_RANGE="SYSTEM_DEFAULT",
+                            **dict.fromkeys(PROFILE_VARIABLES, name))
+        try:
+            self.proc = spawn(self.command, mode=sandbox, env=node_env, network=True,
+                              host_fs=True, read_only=needs, hidden=_to_hide(hidden, needs),
+                              limits=limits or node_limits(), cwd=Path.cwd())
+        except BaseException:
+            self._remove_profile()
+            raise
 
     def exit_code(self) -> int | None:
         """The node's exit code, or None while it runs."""
         return self.proc.poll()
 
-    def stop(self) -> int:
-        """SIGINT (as Ctrl-C in its terminal), then SIGTERM, then SIGKILL; its exit code."""
-        for sig, wait_s in ((signal.SIGINT, STOP_GRACE_S), (signal.SIGTERM, 2.0),
-                            (signal.SIGKILL, 2.0)):
+    def stop(self) -> int | None:
+        """SIGINT (as Ctrl-C in its terminal), then SIGTERM, then SIGKILL (in the
+        sandbox: to every process it started); its exit code."""
+        for sig, wait_s in ((signal.SIGINT, STOP_GRACE_S), (signal.SIGTERM, 2.0)):
             if self.proc.poll() is not None:
                 break
-            try:
-                os.killpg(self.proc.pid, sig)
-            except ProcessLookupError:
+            if not self._signal(sig):
                 break
             try:
                 self.proc.wait(wait_s)
             except subprocess.TimeoutExpired:
                 continue
+        if self.sandboxed:
+            code = stop(self.proc)
+            self._remove_profile()
+            return code
+        if self.proc.poll() is None:
+            self._signal(signal.SIGKILL)
         return self.proc.wait()
+
+    def _remove_profile(self) -> None:
+        if self._profile is not None:
+            self._profile.unlink(missing_ok=True)
+            self._profile = None
+
+    def _signal(self, sig: int) -> bool:
+        if self.sandboxed:
+            return interrupt(self.proc, sig)
+        try:
+            os.killpg(self.proc.pid, sig)
+        except ProcessLookupError:
+            return False
+        return True
+
+    def limit_hit(self) -> str | None:
+        """The sandbox limit the node ran into (``memory limit (4 GiB)``), or None."""
+        return limit_hit(self.proc) if self.sandboxed else None
 
     def describe(self) -> str:
         """The command line, for messages."""
@@ -180,8 +321,10 @@ class RosNodeController:
             self.announce(f"turtlescout: the node exited at {self._clock:.1f} s sim time; "
                           "the robot stands until the time limit")
         elif code is not None and (code != 0 or self.state == "waiting"):
-            raise NodeFailed(f"the node ({self.node.describe()}) exited with code {code} "
-                             f"at {self._clock:.1f} s sim time")
+            hit = self.node.limit_hit()
+            raise NodeFailed(f"the node ({self.node.describe()}) "
+                             + (f"hit its {hit} and " if hit else "")
+                             + f"exited with code {code} at {self._clock:.1f} s sim time")
         if not self.graph.ok():
             raise NodeFailed("the ROS graph shut down")
 

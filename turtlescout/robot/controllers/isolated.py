@@ -7,8 +7,14 @@ sends each :class:`~turtlescout.msgs.Observation` (packed by :mod:`.wire`; the m
 pickled, only when it changed); the child answers with the command as plain numbers,
 never a pickle, so that nothing it sends can run code in the parent.
 
-A controller that raises, exits, returns a bad command, or takes longer than
-:data:`STEP_TIMEOUT_S` for one step becomes a :class:`ControllerFailed` in the
+The child runs in the OS-level sandbox (:mod:`turtlescout.sandbox`; ``sandbox="off"``
+for a plain child process, as before): its own pid, mount and network namespaces, a
+read-only view of the Python environment and of its own module only (found here
+without importing it), a seccomp filter, and limits on memory, CPU time and processes.
+When it is closed, every process it started is gone.
+
+A controller that raises, exits, returns a bad command, hits a limit, or takes longer
+than :data:`STEP_TIMEOUT_S` for one step becomes a :class:`ControllerFailed` in the
 parent. Ctrl-C is the parent's: the child ignores SIGINT.
 """
 
@@ -16,6 +22,8 @@ from __future__ import annotations
 
 import contextlib
 import gc
+import importlib.machinery
+import importlib.util
 import math
 import os
 import pickle
@@ -28,6 +36,7 @@ import sys
 import threading
 import time
 from multiprocessing.connection import Connection
+from pathlib import Path
 
 from turtlescout.errors import InputError
 from turtlescout.msgs import Observation, Twist
@@ -38,6 +47,8 @@ from turtlescout.robot.controllers.base import (
     checked_command,
     controller_status,
 )
+from turtlescout.sandbox import Limits, check_sandbox, limit_hit, spawn, stop
+from turtlescout.sandbox.bwrap import package_parent, user_site
 
 STEP_TIMEOUT_S = 30.0  # wall seconds for one reset() or step()
 START_TIMEOUT_S = 60.0  # wall seconds to import the module and build the controller
@@ -48,10 +59,16 @@ CHILD_MALLOC = {"MALLOC_MMAP_THRESHOLD_": str(64 << 20), "MALLOC_TRIM_THRESHOLD_
 # much as a whole control step: each side polls (yielding its core) this long first.
 REPLY_SPIN_S = 0.02  # the contest, for the controller's reply
 REQUEST_SPIN_S = 0.02  # the controller, for the contest's next observation
+# The child's prints go to the contest's stderr: its stdout (``--json | tail -1``) is ours.
+STDERR_FD = 2
 MAX_TEXT = 4000  # characters of an error message or traceback kept from the child
 _OK = struct.Struct("<Bdd?d")  # kind, linear, angular, has explored_at_s, explored_at_s
 _KIND_OK, _KIND_ERROR = 0, 1
 _PICKLED, _PACKED = b"p", b"o"  # a request's first byte: (kind, payload), or a step's obs
+# What a sandboxed child keeps of the contest's environment (besides PATH and locale).
+KEPT_ENV = ("PYTHONHASHSEED", "PYTHONWARNINGS", "PYTHONFAULTHANDLER", "PYTHONUTF8",
+            "PYTHONIOENCODING", "MPLBACKEND")
+KEPT_ENV_PREFIXES = ("OMP_", "OPENBLAS_", "MKL_", "NUMBA_")
 
 
 class ControllerFailed(Exception):
@@ -67,25 +84,45 @@ class IsolatedController:
 
     It has the controller contract (``reset``, ``step``) plus ``status`` (what the
     child's controller says it is doing), ``explored_at_s`` and :meth:`close`.
+    ``sandbox`` is ``auto``, ``require`` or ``off`` (see :mod:`turtlescout.sandbox`),
+    ``limits`` the sandbox's (default :class:`~turtlescout.sandbox.Limits`).
+
+    Raises
+    ------
+    InputError
+        A bad ``sandbox`` mode, or ``require`` where no sandbox can be made.
     """
 
-    def __init__(self, target: str, step_timeout_s: float = STEP_TIMEOUT_S):
+    def __init__(self, target: str, step_timeout_s: float = STEP_TIMEOUT_S,
+                 sandbox: str = "auto", limits: Limits | None = None):
         self.target = target
         self.label = target  # its name in the metrics and recordings
         self.step_timeout_s = step_timeout_s
         self.status: str | None = None
         self.explored_at_s: float | None = None
+        self.sandboxed = check_sandbox(sandbox)
         ours, theirs = socket.socketpair()
         # A plain child process (not multiprocessing's): bench workers are daemons, and
         # daemons may not have children. It gets this process's import path.
-        env = dict(os.environ, PYTHONPATH=os.pathsep.join(
-            [p for p in sys.path if p] + [os.environ.get("PYTHONPATH", "")]))
-        env.update(CHILD_MALLOC)
-        self._process = subprocess.Popen(
-            [sys.executable, "-c", "from turtlescout.robot.controllers.isolated import main; "
-             "main()", str(theirs.fileno()), target],
-            pass_fds=[theirs.fileno()], env=env, stdin=subprocess.DEVNULL)
-        theirs.close()
+        argv = [sys.executable, "-c", "from turtlescout.robot.controllers.isolated import "
+                "main; main()", str(theirs.fileno()), target]
+        try:
+            if self.sandboxed:
+                modules = module_paths(target)
+                self._process = spawn(argv, mode=sandbox, pass_fds=[theirs.fileno()],
+                                      env=_sandbox_env(modules), read_only=modules,
+                                      limits=limits, stdout=STDERR_FD)
+            else:
+                env = dict(os.environ, PYTHONPATH=os.pathsep.join(
+                    [p for p in sys.path if p] + [os.environ.get("PYTHONPATH", "")]))
+                env.update(CHILD_MALLOC)
+                self._process = spawn(argv, mode="off", pass_fds=[theirs.fileno()], env=env,
+                                      stdout=STDERR_FD)
+        except BaseException:
+            ours.close()
+            raise
+        finally:
+            theirs.close()
         self._conn = Connection(ours.detach())
         self._ready = _poller(self._conn)
         self._sent_map = None
@@ -110,20 +147,23 @@ class IsolatedController:
         return self._call("step", obs, self.step_timeout_s)
 
     def close(self) -> None:
-        """Stop the child process (at once if it does not stop by itself)."""
+        """Stop the child process (at once if it does not stop by itself), and every
+        process it started."""
         with contextlib.suppress(OSError, ValueError):
             self._conn.send_bytes(_request("stop", None))
-        try:
+        with contextlib.suppress(subprocess.TimeoutExpired):
             self._process.wait(1.0)
-        except subprocess.TimeoutExpired:
-            self._process.kill()
-            self._process.wait(1.0)
+        stop(self._process)
         self._conn.close()
 
     def __del__(self):
         process = getattr(self, "_process", None)
-        if process is not None and process.poll() is None:
-            process.kill()
+        if process is not None:
+            # (no contextlib.suppress: this may run while the interpreter shuts down)
+            try:  # noqa: SIM105
+                stop(process)
+            except Exception:
+                pass
 
     def _call(self, kind: str, payload, timeout: float) -> Twist:
         self._send(kind, payload)
@@ -140,8 +180,10 @@ class IsolatedController:
 
     def _receive(self, kind: str, timeout: float) -> Twist:
         if not self._reply_ready(timeout):
-            self._process.kill()
-            raise ControllerFailed(f"{_NAMES.get(kind, kind)} took longer than {timeout:g} s")
+            stop(self._process)
+            hit = limit_hit(self._process)
+            raise ControllerFailed(f"{_NAMES.get(kind, kind)} took longer than {timeout:g} s"
+                                   + (f" (the controller process hit its {hit})" if hit else ""))
         try:
             reply = self._conn.recv_bytes(_OK.size + 3 * MAX_TEXT * 4 + 16)
         except (EOFError, OSError):
@@ -158,6 +200,9 @@ class IsolatedController:
         text = reply[_OK.size:].decode("utf-8", "replace")
         if kind == _KIND_ERROR:
             message, _, trace = text.partition("\0")
+            hit = limit_hit(self._process)  # a failed fork or allocation, say
+            if hit:
+                message = f"{hit} reached: {message}"
             raise ControllerFailed(message[:MAX_TEXT], trace[:MAX_TEXT] or None)
         if kind != _KIND_OK:
             raise ControllerFailed("the controller process answered nonsense")
@@ -166,12 +211,53 @@ class IsolatedController:
         return Twist(linear, angular)
 
     def _gone(self) -> str:
-        try:
-            code = self._process.wait(2.0)
-        except subprocess.TimeoutExpired:
-            self._process.kill()
-            code = None
+        with contextlib.suppress(subprocess.TimeoutExpired):
+            self._process.wait(2.0)
+        code = stop(self._process)
+        hit = limit_hit(self._process)
+        if hit:
+            return f"the controller process hit its {hit} (exit code {code})"
         return f"the controller process exited (exit code {code})"
+
+
+def module_paths(target: str) -> list[Path]:
+    """Where the top-level module or package of ``module:Class`` lives, found as the
+    child's import would find it (its working folder first), without importing it.
+
+    A module's file, a package's folder, a namespace package's folders; nothing for a
+    built-in module or a name not found (the child's import then says so).
+    """
+    top = target.partition(":")[0].split(".")[0]
+    if not top.isidentifier() or top in sys.builtin_module_names:
+        return []
+    try:
+        spec = importlib.machinery.PathFinder.find_spec(top, [os.getcwd()])
+        if spec is None:
+            spec = importlib.util.find_spec(top)
+    except (ImportError, ValueError, OSError):
+        return []
+    if spec is None:
+        return []
+    if spec.submodule_search_locations:
+        return [Path(p) for p in spec.submodule_search_locations]
+    if spec.origin and os.path.isfile(spec.origin):
+        return [Path(spec.origin)]
+    return []
+
+
+def _sandbox_env(modules: list[Path]) -> dict[str, str]:
+    """The sandboxed child's environment: the import path to its module and to
+    turtlescout, the allocator settings, and a few of the contest's variables."""
+    path = [str(m.parent) for m in modules] + [str(package_parent())]
+    if user_site():
+        path.append(user_site())
+    env = {k: v for k, v in os.environ.items()
+           if k in KEPT_ENV or (k.startswith(KEPT_ENV_PREFIXES) and k != "NUMBA_CACHE_DIR")}
+    for name in ("PATH", "LANG", "LC_ALL", "LC_CTYPE", "TZ"):
+        if name in os.environ:
+            env[name] = os.environ[name]
+    env.update(CHILD_MALLOC, PYTHONPATH=os.pathsep.join(dict.fromkeys(path)))
+    return env
 
 
 _NAMES = {"start": "loading the controller", "reset": "reset()", "step": "step()"}

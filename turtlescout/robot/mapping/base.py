@@ -52,17 +52,67 @@ MAPPERS = {
 DEFAULT_MAPPER = "gmapping-plus-fast"
 
 
-def make_mapper(spec, seed: int = 0) -> Mapper:
+def make_mapper(spec, seed: int = 0, sandbox: str = "auto") -> Mapper:
     """A mapper from a name, a ``package.module:Class`` string, a class or an instance.
 
-    A class is called with ``seed=seed`` if it takes a ``seed`` argument, else with
-    nothing; an instance is returned as it is.
+    A ``module:Class`` string (not a built-in name) is a user's mapper: it is built
+    and run in a child process, an
+    :class:`~turtlescout.robot.mapping.isolated.IsolatedMapper`, so that it sees only
+    the messages it is sent (its module is never imported here). ``sandbox`` is how
+    that process is contained (``auto``, ``require`` or ``off``). The caller must
+    ``close()`` it when the run ends. A class or an instance stays in this process
+    (trusted code): a class is called with ``seed=seed`` if it takes a ``seed``
+    argument, else with nothing; an instance is returned as it is.
 
     Raises
     ------
     InputError
-        An unknown name, a class that cannot be loaded or built, or an object
-        without ``update``, ``grid`` and ``pose``.
+        An unknown name, a class that cannot be loaded or built (in the child process
+        too), or an object without ``update``, ``grid`` and ``pose``.
+    """
+    from turtlescout.robot.mapping.isolated import IsolatedMapper, MapperFailed
+    from turtlescout.sandbox import SANDBOX_MODES, check_sandbox
+
+    if not isinstance(sandbox, str) or sandbox not in SANDBOX_MODES:
+        check_sandbox(sandbox)  # its InputError
+    if isinstance(spec, str) and spec not in MAPPERS and ":" in spec:
+        try:
+            return IsolatedMapper(spec, seed=seed, sandbox=sandbox)
+        except MapperFailed as exc:  # the child's load_mapper() error, or its own
+            message = str(exc)
+            if not message.startswith(("cannot import mapper", "mapper ")):
+                message = f"mapper {spec}: {message}"
+            raise InputError(message) from None
+    return load_mapper(spec, seed)
+
+
+def check_mapper(spec, seed: int = 0, keep: bool = False, sandbox: str = "auto"):
+    """Raise :class:`InputError` if ``spec`` names no mapper that can be built (a
+    user's ``module:Class`` is built in a child process, as it will be played).
+
+    Returns what to give :func:`turtlescout.play`: ``spec``, or with ``keep=True`` for a
+    user's ``module:Class``, that child process with the mapper built with ``seed``,
+    so that it is not started twice (the caller must ``close()`` it).
+    """
+    from turtlescout.robot.mapping.isolated import IsolatedMapper
+
+    mapper = make_mapper(spec, seed=seed, sandbox=sandbox)
+    if not isinstance(mapper, IsolatedMapper) or mapper is spec:
+        return spec
+    if keep:
+        return mapper
+    mapper.close()
+    return spec
+
+
+def load_mapper(spec, seed: int = 0) -> Mapper:
+    """The mapper ``spec`` built in this process, whatever it is (a ``module:Class``
+    is imported here): what the isolated mapper's child process calls.
+
+    Raises
+    ------
+    InputError
+        As :func:`make_mapper`.
     """
     if isinstance(spec, str):
         if spec in MAPPERS:
@@ -78,3 +128,10 @@ def make_mapper(spec, seed: int = 0) -> Mapper:
         raise InputError(f"mapper {type(spec).__qualname__} must define update(scan, odom, "
                          "bumpers), grid() and pose()")
     return spec
+
+
+def is_users(mapper) -> bool:
+    """Whether ``mapper`` is a user's in-process mapper (its faults are the user's), not
+    one of turtlescout's own (built-in, or the isolated mapper, which reports its
+    child's faults itself)."""
+    return not type(mapper).__module__.startswith("turtlescout.")
