@@ -40,9 +40,10 @@ class Gated:
             time.sleep(0.05)
         return Twist(0.1, 0.3)
 '''
-# 3 jobs on one worker, each held at its first step until the gate file exists.
+# 3 jobs on one worker, each held at its first step until the gate file exists (outside
+# the sandbox: the gate is a file of this test's, and the pid one this process can see).
 GATED = ["--arena-seeds", "0-2", "--controllers", "gated_bot:Gated", "--time-limit", "3",
-         "--workers", "1"]
+         "--workers", "1", "--sandbox", "off"]
 
 
 def bench(*argv: str) -> tuple[int, str]:
@@ -301,3 +302,170 @@ def test_bad_governor_or_scan_noise_exits_2_with_one_line(argv, message, tmp_pat
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and err[0].startswith("turtlescout: error: ") and message in err[0], err
     assert not Path("sweep").exists()
+
+
+# -- 5. a sweep too large, long keys, bad worlds, dead and stopped workers (issue 23) -------
+
+
+@pytest.mark.parametrize(("argv", "message"), [
+    (["--arena-seeds", "0-100000000", "--seeds", "0-1000"],
+     "--arena-seeds: 100,000,001 seeds, more than the 100,000 jobs of one sweep: split it"),
+    (["--arena-seeds", "0-999", "--seeds", "0-999"],
+     "the sweep has 1,000,000 jobs, more than the 100,000 of one sweep: split it"),
+    (["--arena-seeds", "0-50000,0-60000", "--seeds", "0-1"],
+     "the sweep has 120,002 jobs, more than the 100,000 of one sweep"),
+    (["--arena-seeds", "0", "--seeds", "0-99999999999999999999999"],
+     "--seeds: seeds have at most 18 digits, got '0-99999999999999999999999'"),
+])
+def test_a_sweep_too_large_is_one_line_not_a_memory_error(argv, message, tmp_path, monkeypatch,
+                                                          capsys):
+    monkeypatch.chdir(tmp_path)
+    assert main(["bench", *argv, "--controllers", "wander", "--out", "sweep"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and message in err[0], err
+    assert not Path("sweep").exists()
+
+
+def test_overlapping_seed_ranges_count_once():
+    assert jobs_mod.parse_seed_range("3-5,0-4,9", "--seeds") == [3, 4, 5, 0, 1, 2, 9]
+    assert len(jobs_mod.parse_seed_range("0-99999,50000-99999", "--seeds")) == 100_000
+
+
+def test_keep_runs_folders_stay_apart_however_long_the_keys():
+    long = "a_very_long_package_name." * 12
+    jobs = [Job(generated_arena(0), f"{long}controllers:Explorer{n}") for n in range(3)]
+    names = [jobs_mod.run_folder_name(job) for job in jobs]
+    assert len(set(names)) == 3  # they were cut to the same 200 characters
+    assert all(len(name.encode()) < 255 for name in names)  # a file name's limit
+    alike = [Job(generated_arena(0), c) for c in ("pkg.mod:A", "pkg_mod:A")]
+    assert len({jobs_mod.run_folder_name(job) for job in alike}) == 2
+
+
+BAD_WORLD = "format: turtlescout-world/1\nstart: {x: 0}\nobstacles: []\n"
+
+
+def test_one_bad_world_in_a_folder_is_that_jobs_error_and_the_others_play(tmp_path, capsys):
+    from turtlescout.world.files import save_world
+    from turtlescout.world.generator import generate_arena
+
+    worlds = tmp_path / "worlds"
+    worlds.mkdir()
+    save_world(generate_arena(3), worlds / "a.yaml")
+    (worlds / "b.yaml").write_text(BAD_WORLD)
+    save_world(generate_arena(4), worlds / "c.yaml")
+    out = tmp_path / "sweep"
+    code, stdout = bench("--worlds", str(worlds), "--controllers", "wander", "--mapper",
+                         "odometry", "--time-limit", "2", "--workers", "1", "--out", str(out))
+    assert code == 0
+    assert "3 jobs, 2 completed, 1 failed" in stdout
+    err = capsys.readouterr().err
+    assert (f"turtlescout: warning: --worlds: {worlds / 'b.yaml'}: start.y: missing (its jobs "
+            "are recorded as bad-world)") in err
+    rows = {Path(r["arena"]).name: r for r in rows_of(out / "results.jsonl")}
+    assert rows["a.yaml"]["status"] == rows["c.yaml"]["status"] == "completed"
+    assert rows["b.yaml"]["status"] == "bad-world"
+    assert rows["b.yaml"]["error"] == f"{worlds / 'b.yaml'}: start.y: missing"
+    assert rows["b.yaml"]["key"].startswith("world=b.yaml@")
+    summary = (out / "summary.md").read_text()
+    assert f"bad-world: {worlds / 'b.yaml'}: start.y: missing" in summary
+    # fixed, its key changes with its text: it is played (its old row stays, as for any
+    # world file edited between two sweeps)
+    (worlds / "b.yaml").write_text((worlds / "a.yaml").read_text())
+    code, stdout = bench("--worlds", str(worlds), "--controllers", "wander", "--mapper",
+                         "odometry", "--time-limit", "2", "--workers", "1", "--out", str(out))
+    assert code == 0 and "4 jobs, 3 completed, 1 failed" in stdout  # a new key, played
+
+
+def test_a_folder_of_only_bad_worlds_is_still_a_one_line_error(tmp_path, monkeypatch, capsys):
+    monkeypatch.chdir(tmp_path)
+    Path("worlds").mkdir()
+    Path("worlds/b.yaml").write_text(BAD_WORLD)
+    assert main(["bench", "--worlds", "worlds", "--out", "sweep"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == ["turtlescout: error: --worlds: worlds/b.yaml: start.y: missing"]
+    assert not Path("sweep").exists()
+
+
+def _two_jobs_and_a_blow(tmp_path, blow, delay_s: float = 1.0, **kwargs):
+    """Run a short job then a long one on one worker; ``blow(worker_pid)`` hits the worker
+    ``delay_s`` into the long one. The rows, by seed."""
+    import multiprocessing
+    import threading
+
+    from turtlescout.bench.local import run_local
+
+    quick = Job(generated_arena(0), "wander", "odometry", time_limit_s=1.0, seed=0)
+    slow = Job(generated_arena(0), "wander", "odometry", time_limit_s=600.0, seed=1)
+    rows = {}
+
+    def on_result(row):
+        rows[row["seed"]] = row
+        if row["seed"] == 0:  # the worker takes the long job at once
+            (worker,) = [p for p in multiprocessing.active_children()
+                         if p.name == "turtlescout-bench-worker"]
+            threading.Timer(delay_s, blow, [worker.pid]).start()
+
+    assert run_local([quick, slow], 1, on_result, **kwargs)
+    return rows
+
+
+def test_a_worker_killed_during_its_job_is_reported_with_the_signal(tmp_path):
+    from turtlescout.bench.summary import write_summary
+
+    rows = _two_jobs_and_a_blow(tmp_path, lambda pid: os.kill(pid, signal.SIGKILL))
+    assert rows[0]["status"] == "completed"
+    assert rows[1]["status"] == "worker-died"
+    assert rows[1]["error"] == "the worker process was killed by SIGKILL"
+    write_summary(list(rows.values()), tmp_path)
+    assert ("worker-died: the worker process was killed by SIGKILL"
+            in (tmp_path / "summary.md").read_text())
+
+
+def test_a_stopped_worker_is_caught_by_the_job_timeout(tmp_path):
+    rows = _two_jobs_and_a_blow(tmp_path, lambda pid: os.kill(pid, signal.SIGSTOP),
+                                job_timeout_s=5.0)
+    assert rows[1]["status"] == "timeout"
+    assert rows[1]["error"] == ("exceeded the job timeout of 5 s wall time (its worker was "
+                                "stopped by a signal, SIGSTOP or the like)")
+
+
+def test_a_stopped_worker_is_caught_without_a_job_timeout(tmp_path, monkeypatch):
+    from turtlescout.bench import local
+
+    monkeypatch.setattr(local, "STOPPED_LIMIT_S", 2.0)
+    rows = _two_jobs_and_a_blow(tmp_path, lambda pid: os.kill(pid, signal.SIGSTOP))
+    assert rows[1]["status"] == "worker-died"
+    assert rows[1]["error"] == ("the worker process was stopped by a signal (SIGSTOP or the "
+                                "like) for 2 s; it was killed")
+
+
+def test_death_reasons_name_the_signal():
+    from turtlescout.bench.local import death_reason
+
+    assert death_reason(-9) == "the worker process was killed by SIGKILL"
+    assert death_reason(-11) == "the worker process was killed by SIGSEGV"
+    assert death_reason(1) == "the worker process exited with code 1"
+
+
+def test_a_bench_stopped_by_sighup_exits_129_and_keeps_what_it_recorded(tmp_path):
+    out = tmp_path / "sweep"
+    hup = signal.getsignal(signal.SIGHUP)  # under nohup: ignored, and in the bench too
+    if hup is signal.SIG_IGN:
+        signal.signal(signal.SIGHUP, signal.SIG_DFL)
+    try:
+        proc = start_bench(["--arena-seeds", "0-3", "--controllers", "wander", "--mapper",
+                            "odometry", "--time-limit", "600", "--workers", "1", "--out",
+                            str(out)], dict(os.environ))
+    finally:
+        signal.signal(signal.SIGHUP, hup)
+    try:
+        wait_for_lock(out, proc)
+        time.sleep(1.0)
+        proc.send_signal(signal.SIGHUP)
+        _, err = proc.communicate(timeout=120)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    assert proc.returncode == 128 + signal.SIGHUP, err
+    assert "Traceback" not in err and "run the same command again to finish" in err

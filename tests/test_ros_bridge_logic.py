@@ -136,6 +136,9 @@ class ExitedNode:
     def describe(self):
         return "./contest1"
 
+    def limit_hit(self):
+        return None
+
 
 def test_a_node_that_fails_ends_the_run_and_one_that_finishes_leaves_the_robot_standing():
     graph = MemoryGraph()

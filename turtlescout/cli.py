@@ -3,18 +3,49 @@
 from __future__ import annotations
 
 import argparse
+import contextlib
+import errno
 import importlib
 import os
+import signal
 import sys
+import threading
 
 from turtlescout.commands import COMMANDS
 from turtlescout.commands.common import EXIT_BAD_INPUT, EXIT_BROKEN_PIPE, EXIT_INTERRUPTED
 from turtlescout.errors import InputError
 
+# The signals that stop the command line cleanly, as turtlescout.contest.signals handles
+# them in a contest (this layer imports only the commands): SIGINT keeps Python's own
+# KeyboardInterrupt; these raise SignalExit where they are handled at all.
+EXIT_SIGNALS = (signal.SIGTERM, signal.SIGHUP)
+EXIT_SIGNALS_AT_DEFAULT = tuple(getattr(signal, name) for name in (
+    "SIGUSR1", "SIGUSR2", "SIGALRM", "SIGVTALRM", "SIGPROF", "SIGXCPU")
+    if hasattr(signal, name))
+
+
+class SignalExit(KeyboardInterrupt):
+    """A signal asked the command to stop; ``signum`` is its number (as
+    :class:`turtlescout.contest.signals.Interrupted` has)."""
+
+    def __init__(self, signum: int):
+        super().__init__(signal.Signals(signum).name)
+        self.signum = signum
+
+
+class OneLineParser(argparse.ArgumentParser):
+    """An argument parser whose errors are one line, ``PROG: error: MESSAGE``, exit 2
+    (``--help`` still shows the usage); its subcommands' parsers are of this class too.
+    The top level's adds where to look: ``(see turtlescout --help)``."""
+
+    def error(self, message: str):
+        hint = f" (see {self.prog} --help)" if " " not in self.prog else ""
+        self.exit(EXIT_BAD_INPUT, f"{self.prog}: error: {message}{hint}\n")
+
 
 def build_parser() -> argparse.ArgumentParser:
     """The ``turtlescout`` argument parser, every subcommand of ``COMMANDS`` registered."""
-    parser = argparse.ArgumentParser(
+    parser = OneLineParser(
         prog="turtlescout", description="A TurtleBot 2 exploration contest in a box."
     )
     sub = parser.add_subparsers(dest="command", required=True)
@@ -26,25 +57,94 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     """Run the command line ``argv`` (default ``sys.argv[1:]``); return the exit code.
 
-    A bad input (:class:`~turtlescout.errors.InputError`) prints a one-line error and
-    returns 2; Ctrl-C returns 130; a reader that stops reading (``| head``) ends it
-    quietly with 141, as it would a Unix tool.
+    A bad input (:class:`~turtlescout.errors.InputError`) or a bad flag prints a
+    one-line error and returns 2 (a bad flag exits with ``SystemExit(2)``, as argparse
+    does); Ctrl-C returns 130, and SIGTERM, SIGHUP and the other signals of
+    :mod:`turtlescout.contest.signals` 128 + their number (143, 129, ...), once what
+    was under way is written; a reader that stops reading (``| head``) ends it quietly
+    with 141, as it would a Unix tool, and a terminal that has hung up (a dropped ssh)
+    with 129, as SIGHUP would (what is still printed is thrown away).
     """
     args = build_parser().parse_args(argv)
     try:
-        code = args.func(args)
-        sys.stdout.flush()  # here, so that a closed pipe is caught below
+        with _exit_on_signals():
+            code = args.func(args)
+            sys.stdout.flush()  # here, so that a closed pipe is caught below
         return code
     except BrokenPipeError:
         # Nothing more can be said to it; silence the flush at exit too.
-        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        _silence(sys.stdout)
         return EXIT_BROKEN_PIPE
     except InputError as exc:
-        print(f"turtlescout: error: {exc}", file=sys.stderr)
+        _say(f"turtlescout: error: {exc}")
         return EXIT_BAD_INPUT
-    except KeyboardInterrupt:
-        print("turtlescout: interrupted", file=sys.stderr)
-        return EXIT_INTERRUPTED
+    except KeyboardInterrupt as exc:
+        _say("turtlescout: interrupted")
+        signum = getattr(exc, "signum", None)  # SignalExit, or a contest's Interrupted
+        return 128 + signum if isinstance(signum, int) else EXIT_INTERRUPTED
+    except OSError as exc:
+        if exc.errno != errno.EIO or not _terminal_gone():
+            raise
+        _silence(sys.stdout, sys.stderr)  # a hung-up terminal: nobody to tell
+        return 128 + signal.SIGHUP
+
+
+@contextlib.contextmanager
+def _exit_on_signals():
+    """While active, :data:`EXIT_SIGNALS` (unless ignored) and
+    :data:`EXIT_SIGNALS_AT_DEFAULT` (where nothing handles them) raise
+    :class:`SignalExit`, as Ctrl-C raises ``KeyboardInterrupt``: the command ends
+    cleanly with 128 + the signal's number instead of dying where it is. A contest's
+    own handlers take over from these, and hand a signal held during its outputs back
+    to them (they carry the mark ``_turtlescout_stop`` that
+    :mod:`turtlescout.contest.signals` looks for)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def handler(signum, frame):
+        raise SignalExit(signum)
+
+    handler._turtlescout_stop = True
+    previous = {}
+    for sig in EXIT_SIGNALS + EXIT_SIGNALS_AT_DEFAULT:
+        current = signal.getsignal(sig)
+        if current is signal.SIG_DFL or (sig in EXIT_SIGNALS and current not in (
+                signal.SIG_IGN, None)):
+            previous[sig] = signal.signal(sig, handler)
+    try:
+        yield
+    finally:
+        for sig, handler_before in previous.items():
+            signal.signal(sig, handler_before)
+
+
+def _say(line: str) -> None:
+    """Print ``line`` on stderr, unless there is no one left to read it."""
+    try:
+        print(line, file=sys.stderr)
+    except OSError:
+        _silence(sys.stderr)
+
+
+def _silence(*streams) -> None:
+    """Send what is still written to ``streams`` (and their flush at exit) to /dev/null."""
+    for stream in streams:
+        with contextlib.suppress(OSError, ValueError):
+            os.dup2(os.open(os.devnull, os.O_WRONLY), stream.fileno())
+
+
+def _terminal_gone() -> bool:
+    """Whether stdout or stderr is a terminal that hung up (any write fails with EIO)."""
+    for stream in (sys.stdout, sys.stderr):
+        try:
+            os.write(stream.fileno(), b"")
+        except OSError as exc:
+            if exc.errno == errno.EIO:
+                return True
+        except ValueError:  # closed, or not a real file
+            continue
+    return False
 
 
 if __name__ == "__main__":

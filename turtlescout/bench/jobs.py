@@ -27,6 +27,8 @@ from turtlescout.world.families import DEFAULT_FAMILY
 # The governor of every job before it was a setting: a job key names any other one.
 DEFAULT_GOVERNOR = "strict"
 WORLD_SUFFIXES = (".yaml", ".yml", ".world", ".sdf")
+MAX_JOBS = 100_000  # in one sweep: more is a typo (0-100000000), or a sweep to split
+RUN_FOLDER_CHARS = 200  # of a --keep-runs folder's readable part (then its key's hash)
 
 
 @dataclass(frozen=True)
@@ -48,6 +50,9 @@ class Arena:
         A world file's YAML, parsed again by the worker (no shared file system needed).
     family : str or None
         The generator family of a generated arena; None for a world file.
+    error : str or None
+        Why a world file could not be loaded (one line): its jobs are recorded as
+        ``bad-world`` with it, and not played.
     """
 
     label: str
@@ -55,9 +60,15 @@ class Arena:
     seed: int | None = None
     world_text: str | None = None
     family: str | None = None
+    error: str | None = None
 
     def build(self):
-        """The :class:`~turtlescout.world.model.World` (done by the worker)."""
+        """The :class:`~turtlescout.world.model.World` (done by the worker).
+
+        Raises :class:`InputError` (its ``error``) for a world file that failed to load.
+        """
+        if self.error is not None:
+            raise InputError(self.error)
         if self.seed is not None:
             from turtlescout.world.generator import generate_arena
 
@@ -81,6 +92,8 @@ class Job:
     time_limit_s: float = tb.TIME_LIMIT_S
     governor: str = DEFAULT_GOVERNOR
     scan_noise_std: float = 0.0
+    # How user code is contained: not part of the key, as it never changes a result.
+    sandbox: str = "auto"
 
     @property
     def key(self) -> str:
@@ -130,23 +143,23 @@ def generated_arena(seed: int, family: str = DEFAULT_FAMILY) -> Arena:
                  seed=seed, family=family)
 
 
-def world_file_arenas(paths: list[str], model_path: list[Path] | None = None) -> list[Arena]:
+def world_file_arenas(paths: list[str], model_path: list[Path] | None = None,
+                      keep_bad: bool = False) -> list[Arena]:
     """Arenas from world files and folders of them (``*.yaml``, ``*.yml`` and Gazebo
     ``*.world``, ``*.sdf``, sorted).
 
-    Every file is loaded once here so that a bad one fails before any work. A Gazebo
-    world travels to the workers as the equivalent ``turtlescout-world/1`` YAML (its
-    includes resolved through ``model_path`` here); its key hashes the ``.world`` file.
+    Every file is loaded once here so that a bad one is known before any work: it
+    raises, or with ``keep_bad`` becomes an arena whose ``error`` says why (its jobs
+    are recorded as ``bad-world``, so that one bad file in a folder does not stop the
+    others). A Gazebo world travels to the workers as the equivalent
+    ``turtlescout-world/1`` YAML (its includes resolved through ``model_path`` here);
+    its key hashes the ``.world`` file.
 
     Raises
     ------
     InputError
-        A missing path, an empty folder or an invalid world file.
+        A missing path or an empty folder; an invalid world file, unless ``keep_bad``.
     """
-    import yaml
-
-    from turtlescout.world.files import GAZEBO_SUFFIXES, load_world, world_to_dict
-
     arenas = []
     for given in paths:
         path = Path(given)
@@ -159,15 +172,46 @@ def world_file_arenas(paths: list[str], model_path: list[Path] | None = None) ->
         else:
             raise InputError(f"{given}: no such file or folder")
         for file in files:
-            gazebo = file.suffix.lower() in GAZEBO_SUFFIXES
-            world = load_world(file, model_path or []) if gazebo else load_world(file)
-            text = file.read_text(encoding="utf-8")
-            digest = hashlib.sha1(text.encode()).hexdigest()[:12]
-            if gazebo:
-                text = yaml.safe_dump(world_to_dict(world), sort_keys=False)
-            arenas.append(Arena(label=str(file), key=f"world={file.name}@{digest}",
-                                world_text=text))
+            try:
+                arenas.append(_world_file_arena(file, model_path))
+            except Exception as exc:  # a bad world, or a fault of ours reading it
+                if not keep_bad:
+                    raise
+                message = str(exc) if isinstance(exc, InputError) else (
+                    f"{file}: cannot load it: {type(exc).__name__}: {exc}")
+                arenas.append(Arena(label=str(file), key=f"world={file.name}@{_digest(file)}",
+                                    error=message.splitlines()[0] if message else repr(exc)))
     return arenas
+
+
+def _world_file_arena(file: Path, model_path: list[Path] | None) -> Arena:
+    import yaml
+
+    from turtlescout.world.files import GAZEBO_SUFFIXES, load_world, world_to_dict
+
+    gazebo = file.suffix.lower() in GAZEBO_SUFFIXES
+    world = load_world(file, model_path or []) if gazebo else load_world(file)
+    text = file.read_text(encoding="utf-8")
+    digest = hashlib.sha1(text.encode()).hexdigest()[:12]
+    if gazebo:
+        text = yaml.safe_dump(world_to_dict(world), sort_keys=False)
+    return Arena(label=str(file), key=f"world={file.name}@{digest}", world_text=text)
+
+
+def _digest(file: Path) -> str:
+    """The 12 first hex digits of the SHA-1 of a file's bytes (as a good world's key has
+    for its text), so that a fixed file is played anew; ``unreadable`` for what is no
+    regular file or cannot be read (never read without end: ``/dev/zero``)."""
+    sha = hashlib.sha1()
+    try:
+        if not file.is_file():
+            return "unreadable"
+        with file.open("rb") as f:
+            while chunk := f.read(1 << 20):
+                sha.update(chunk)
+    except OSError:
+        return "unreadable"
+    return sha.hexdigest()[:12]
 
 
 def cross_product(
@@ -180,11 +224,23 @@ def cross_product(
     *,
     governors: Sequence[str] = (DEFAULT_GOVERNOR,),
     scan_noise_std: float = 0.0,
+    sandbox: str = "auto",
 ) -> list[Job]:
     """Every combination, arena-major: arenas x controllers x mappers x noises x governors
-    x seeds, each with ``time_limit_s`` and ``scan_noise_std``."""
+    x seeds, each with ``time_limit_s``, ``scan_noise_std`` and ``sandbox``.
+
+    Raises
+    ------
+    InputError
+        More than :data:`MAX_JOBS` jobs (counted before any is made).
+    """
+    n = math.prod(len(x) for x in (arenas, controllers, mappers, noises, governors, seeds))
+    if n > MAX_JOBS:
+        raise InputError(f"the sweep has {n:,} jobs, more than the {MAX_JOBS:,} of one "
+                         "sweep: split it (fewer --arena-seeds, --seeds, ...)")
     return [
-        Job(arena, controller, mapper, noise, seed, time_limit_s, governor, scan_noise_std)
+        Job(arena, controller, mapper, noise, seed, time_limit_s, governor, scan_noise_std,
+            sandbox)
         for arena, controller, mapper, noise, governor, seed in itertools.product(
             arenas, controllers, mappers, noises, governors, seeds
         )
@@ -197,18 +253,41 @@ def parse_seed_range(text: str, flag: str) -> list[int]:
     Raises
     ------
     InputError
-        ``--arena-seeds: expected N or N-M, got 'x'``.
+        ``--arena-seeds: expected N or N-M, got 'x'``, or more seeds than
+        :data:`MAX_JOBS` (counted before any list is made).
     """
-    seeds: list[int] = []
+    ranges: list[range] = []
     for part in text.split(","):
         lo, dash, hi = part.strip().partition("-")
-        if not (lo.isdigit() and (hi.isdigit() if dash else True)):
-            raise InputError(f"{flag}: expected N or N-M, got {text!r}")
+        numbers = (lo, hi) if dash else (lo,)
+        if not all(n.isascii() and n.isdigit() for n in numbers):
+            raise InputError(f"{flag}: expected N or N-M, got {_short(text)!r}")
+        if any(len(n) > 18 for n in numbers):
+            raise InputError(f"{flag}: seeds have at most 18 digits, got {_short(text)!r}")
         first, last = int(lo), int(hi) if dash else int(lo)
         if last < first:
-            raise InputError(f"{flag}: expected N or N-M with N <= M, got {text!r}")
-        seeds += [s for s in range(first, last + 1) if s not in seeds]
-    return seeds
+            raise InputError(f"{flag}: expected N or N-M with N <= M, got {_short(text)!r}")
+        ranges.append(range(first, last + 1))
+    count = _union_size(ranges)
+    if count > MAX_JOBS:
+        raise InputError(f"{flag}: {count:,} seeds, more than the {MAX_JOBS:,} jobs of one "
+                         "sweep: split it")
+    return list(dict.fromkeys(s for r in ranges for s in r))
+
+
+def _union_size(ranges: list[range]) -> int:
+    """How many numbers the ranges (of step 1) hold together."""
+    total, end = 0, None
+    for r in sorted(ranges, key=lambda r: r.start):
+        start = r.start if end is None else max(r.start, end)
+        if r.stop > start:
+            total += r.stop - start
+        end = r.stop if end is None else max(end, r.stop)
+    return total
+
+
+def _short(text: str, limit: int = 60) -> str:
+    return text if len(text) <= limit else text[:limit - 3] + "..."
 
 
 def parse_names(text: str, flag: str) -> list[str]:
@@ -234,10 +313,13 @@ def run_job(job: Job, runs_dir: str | None = None) -> dict[str, Any]:
     """Build the arena, play the contest and return its ``results.jsonl`` row.
 
     Never raises: a controller fault is in the row's ``status``/``error`` as
-    :func:`turtlescout.play` reports it, and any other failure
-    (building the arena, say) becomes status ``crashed``. With ``runs_dir`` the
+    :func:`turtlescout.play` reports it, a world file that did not load is
+    ``bad-world`` (not played), and any other failure (building the arena, say)
+    becomes status ``crashed``. With ``runs_dir`` the
     run's folder (metrics.json, map, trajectory, report.png) is also written there.
     """
+    if job.arena.error is not None:  # a world file that would not load: not played
+        return failure_row(job, RunStatus.BAD_WORLD, job.arena.error)
     try:
         from turtlescout.api import play
 
@@ -245,7 +327,7 @@ def run_job(job: Job, runs_dir: str | None = None) -> dict[str, Any]:
         result = play(job.arena.build(), job.controller, job.mapper,
                       odometry_noise=job.odometry_noise, seed=job.seed,
                       time_limit_s=job.time_limit_s, governor=job.governor,
-                      scan_noise_std=job.scan_noise_std, out=out)
+                      scan_noise_std=job.scan_noise_std, out=out, sandbox=job.sandbox)
         row = {**job.fields(), **result.metrics}
         row["key"] = job.key
         if result.record.traceback:
@@ -258,9 +340,18 @@ def run_job(job: Job, runs_dir: str | None = None) -> dict[str, Any]:
 
 
 def run_folder_name(job: Job) -> str:
-    """A file-system-safe folder name for a job's run folder (``--keep-runs``)."""
-    safe = "".join(c if c.isalnum() or c in "-=._@" else "_" for c in job.key.replace(" ", "__"))
-    return safe[:200]
+    """A file-system-safe folder name for a job's run folder (``--keep-runs``).
+
+    Its key, made safe (ASCII letters, digits and ``-=._@``; ``__`` between fields)
+    and cut at :data:`RUN_FOLDER_CHARS`, then ``__`` and the first 10 hex digits of
+    the SHA-1 of the whole key: two jobs never share a folder, however long their
+    keys (a ``module:Class`` controller, a world file's name) or however alike once
+    made safe.
+    """
+    safe = "".join(c if (c.isascii() and c.isalnum()) or c in "-=._@" else "_"
+                   for c in job.key.replace(" ", "__"))
+    digest = hashlib.sha1(job.key.encode("utf-8", "surrogatepass")).hexdigest()[:10]
+    return f"{safe[:RUN_FOLDER_CHARS]}__{digest}"
 
 
 def clean_json(value: Any) -> Any:

@@ -23,20 +23,24 @@ from collections import deque
 from collections.abc import Callable
 from dataclasses import dataclass
 from multiprocessing.connection import Connection, wait
+from pathlib import Path
 from typing import Any
 
 from turtlescout.bench.jobs import Job, failure_row, run_job, timeout_row
 from turtlescout.contest.records import RunStatus
+from turtlescout.contest.signals import OTHER_SIGNALS, STOP_SIGNALS, signal_name
 
 READY = "ready"
 POLL_S = 0.2  # how often the parent looks at the stop flag and the timeouts
 MAX_FAILED_STARTS = 3  # workers that die before they are ready: give up
+START_TIMEOUT_S = 120.0  # wall seconds for a worker to import and say it is ready
+STOPPED_LIMIT_S = 30.0  # wall seconds a worker may stay stopped (SIGSTOP) before it is killed
 MATH_THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
 
 
 def _worker_main(conn: Connection, runs_dir: str | None) -> None:
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    for sig in STOP_SIGNALS + OTHER_SIGNALS:  # the parent decides (see the docstring)
+        signal.signal(sig, signal.SIG_IGN)
     import turtlescout.contest.runner  # noqa: F401  (import MuJoCo before the clock starts)
 
     conn.send(READY)
@@ -56,7 +60,8 @@ class _Worker:
     conn: Connection
     ready: bool = False
     job: Job | None = None
-    started: float = 0.0
+    started: float = 0.0  # when its job was sent (or, until it is ready, when it started)
+    stopped_since: float | None = None  # when it was first seen stopped (SIGSTOP)
 
     def stop(self, graceful: bool) -> None:
         if graceful and self.process.is_alive():
@@ -111,7 +116,7 @@ def run_local(
         with _single_threaded_math():
             proc.start()
         child.close()
-        return _Worker(proc, parent)
+        return _Worker(proc, parent, started=time.monotonic())
 
     def replace(w: _Worker) -> None:  # by a new worker, while there is work for it
         w.stop(graceful=False)
@@ -138,25 +143,62 @@ def run_local(
                 row = _poll(w)
                 if row is not None:
                     on_result(row)
-                elif not w.process.is_alive():  # died: report its job, if any
-                    if not w.ready:
+                    continue
+                stopped = _stopped_for(w, now)
+                if not w.process.is_alive() or (not w.ready and now - w.started
+                                                > START_TIMEOUT_S):
+                    if not w.ready:  # died (or hung) before it could take a job
                         failed_starts += 1
                         if failed_starts >= MAX_FAILED_STARTS:
-                            raise RuntimeError("bench workers fail to start (exit code "
-                                               f"{w.process.exitcode})")
-                    if w.job is not None:
-                        on_result(failure_row(
-                            w.job, RunStatus.WORKER_DIED,
-                            f"worker process exited with code {w.process.exitcode}"))
+                            raise RuntimeError("bench workers fail to start: "
+                                               f"{death_reason(w.process.exitcode)}")
+                    if w.job is not None:  # died: report its job
+                        on_result(failure_row(w.job, RunStatus.WORKER_DIED,
+                                              death_reason(w.process.exitcode)))
                     replace(w)
                 elif (w.job is not None and job_timeout_s is not None
                       and now - w.started > job_timeout_s):
-                    on_result(timeout_row(w.job, job_timeout_s))
+                    row = timeout_row(w.job, job_timeout_s)
+                    if stopped is not None:
+                        row["error"] += " (its worker was stopped by a signal, SIGSTOP or the like)"
+                    on_result(row)
+                    replace(w)
+                elif stopped is not None and stopped > STOPPED_LIMIT_S:
+                    if w.job is not None:
+                        on_result(failure_row(
+                            w.job, RunStatus.WORKER_DIED,
+                            f"the worker process was stopped by a signal (SIGSTOP or the "
+                            f"like) for {STOPPED_LIMIT_S:g} s; it was killed"))
                     replace(w)
         return True
     finally:
         for w in pool:
             w.stop(graceful=not stopped)
+
+
+def death_reason(exitcode: int | None) -> str:
+    """Why a worker process ended, from its exit code: ``the worker process was killed by
+    SIGKILL`` (a negative code is the signal) or ``... exited with code 1``."""
+    if exitcode is None:
+        return "the worker process stopped answering and was killed"
+    if exitcode < 0:
+        return f"the worker process was killed by {signal_name(-exitcode)}"
+    return f"the worker process exited with code {exitcode}"
+
+
+def _stopped_for(w: _Worker, now: float) -> float | None:
+    """How long ``w`` has been seen stopped by a signal (state ``T``), else None."""
+    try:
+        stat = Path(f"/proc/{w.process.pid}/stat").read_text()
+        state = stat.rpartition(")")[2].split()[0]
+    except (OSError, IndexError, ValueError):  # gone, or not Linux
+        state = ""
+    if state != "T":  # "t" (a debugger's stop) is left alone
+        w.stopped_since = None
+        return None
+    if w.stopped_since is None:
+        w.stopped_since = now
+    return now - w.stopped_since
 
 
 @contextlib.contextmanager

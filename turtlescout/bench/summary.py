@@ -5,7 +5,9 @@ governor, scan noise and time limit, each when the sweep has more than one). ``n
 counts the jobs and ``failed`` those that did not complete. The statistics are over
 the scored runs: those with metrics, i.e. the completed ones and those whose
 controller failed, scored up to the fault (the robot stops there, as in the
-contest); a timeout or a dead worker leaves no metrics. A run that never reached
+contest); a timeout, a dead worker or a world file that would not load
+(``bad-world``) leaves no metrics. Every failed job is listed, with its status and
+its error, under "Failures" in ``summary.md``. A run that never reached
 90 % coverage has ``t90`` = infinity, so a median of "—" means that at least half
 of the runs never reached it.
 """
@@ -183,7 +185,8 @@ def _markdown(summary: Summary, rows: list[dict[str, Any]]) -> str:
         "# turtlescout bench summary",
         "",
         f"{overview(summary)}. Statistics are over the scored runs: completed ones, and "
-        "those whose controller failed, scored up to the fault; a timeout leaves none. "
+        "those whose controller failed, scored up to the fault; a timeout, a dead worker or "
+        "a bad world leaves none. "
         "A time of \"—\" means that at least half of them never reached that coverage.",
         "",
         markdown_table(summary),

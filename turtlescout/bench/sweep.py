@@ -2,8 +2,8 @@
 
 The folder's ``results.jsonl`` is the sweep's only state. A rerun with the same
 folder runs only the jobs whose key is not in it (and, with ``retry_failed``, those
-recorded as failed). On SIGINT or SIGTERM no further job starts, the workers are
-stopped, and their unfinished jobs are simply not recorded.
+recorded as failed). On SIGINT, SIGTERM or SIGHUP no further job starts, the workers
+are stopped, and their unfinished jobs are simply not recorded.
 
 One sweep at a time writes a folder: it holds an exclusive ``flock`` on
 ``DIR/.lock`` (which names its pid) for as long as it runs, and a second one fails
@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import contextlib
 import os
-import signal
 import sys
 import threading
 from collections.abc import Iterator
@@ -27,6 +26,12 @@ from typing import Any, TextIO
 from turtlescout.bench.jobs import Job
 from turtlescout.bench.results import RESULTS_FILE, ResultsWriter, read_results
 from turtlescout.contest.records import RunStatus
+from turtlescout.contest.signals import (
+    OTHER_SIGNALS,
+    STOP_SIGNALS,
+    install_handler,
+    restore_handlers,
+)
 from turtlescout.errors import InputError
 
 try:
@@ -114,12 +119,14 @@ def default_workers() -> int:
 
 
 class StopOnSignals:
-    """While active, SIGINT and SIGTERM only set a flag; calling the object reads it.
+    """While active, SIGINT, SIGTERM, SIGHUP (and the other signals of
+    :mod:`turtlescout.contest.signals`) only set a flag; calling the object reads it.
 
-    Outside the main thread (where handlers cannot be installed) it does nothing.
+    A signal this process ignores stays ignored. Outside the main thread (where
+    handlers cannot be installed) it does nothing.
     """
 
-    SIGNALS = (signal.SIGINT, signal.SIGTERM)
+    SIGNALS = STOP_SIGNALS + OTHER_SIGNALS
 
     def __init__(self) -> None:
         self.signum: int | None = None
@@ -133,14 +140,11 @@ class StopOnSignals:
 
     def __enter__(self) -> StopOnSignals:
         if threading.current_thread() is threading.main_thread():
-            for sig in self.SIGNALS:
-                self._previous[sig] = signal.signal(sig, self._handler)
+            self._previous = install_handler(self._handler, self.SIGNALS)
         return self
 
     def __exit__(self, *exc) -> None:
-        for sig, previous in self._previous.items():
-            signal.signal(sig, previous)
-        self._previous.clear()
+        restore_handlers(self._previous)
 
 
 @dataclass
@@ -210,7 +214,7 @@ def run_sweep(
     Returns
     -------
     SweepOutcome
-        ``stopped_by`` is the signal number when SIGINT/SIGTERM stopped it.
+        ``stopped_by`` is the signal number when SIGINT, SIGTERM, SIGHUP, ... stopped it.
 
     Raises
     ------

@@ -1,7 +1,8 @@
 """``turtlescout bench``: many contests in parallel (local processes or Dask), resumable.
 
 Exit codes: 0 the sweep is finished (failed jobs are results, not errors), 2 bad
-input, 130 stopped by SIGINT (Ctrl-C), 143 stopped by SIGTERM.
+input, 128 + the signal's number when a signal stopped it: 130 for SIGINT (Ctrl-C),
+143 for SIGTERM, 129 for SIGHUP.
 """
 
 from __future__ import annotations
@@ -32,6 +33,7 @@ MIN_DEFAULT_TIMEOUT_S = 60.0
 def register(sub) -> None:
     """Add ``bench`` to the subcommand parsers ``sub``."""
     from turtlescout.robot.controllers.base import DEFAULT_CONTROLLER
+    from turtlescout.sandbox import SANDBOX_MODES
 
     bench = sub.add_parser(
         "bench", help="many contests in parallel, locally or on a Dask cluster",
@@ -64,6 +66,10 @@ def register(sub) -> None:
     bench.add_argument("--time-limit", type=positive_float, default=tb.TIME_LIMIT_S,
                        metavar="S", help=f"sim seconds per contest (default {tb.TIME_LIMIT_S:.0f})")
     bench.add_argument("--seeds", default="0", metavar="N-M", help="run seeds (default 0)")
+    bench.add_argument("--sandbox", default="auto", choices=SANDBOX_MODES,
+                       help="contain user code (module:Class controllers and mappers) in the "
+                            "OS-level sandbox: auto (default), require or off (see "
+                            "turtlescout run --help)")
     bench.add_argument("--workers", type=positive_int, default=None, metavar="N",
                        help="local worker processes (default: the cores)")
     bench.add_argument("--scheduler", metavar="tcp://HOST:PORT",
@@ -86,9 +92,11 @@ def register(sub) -> None:
 def cmd_bench(args) -> int:
     """Run or resume the sweep of the flags in ``--out``; with ``--report``, only summarise.
 
-    Returns 0 once the sweep is finished, 130 or 143 when SIGINT or SIGTERM stopped it
-    (the recorded jobs stay for the next run); bad flags, and an ``--out`` folder that
-    another bench is writing, raise :class:`~turtlescout.errors.InputError`.
+    Returns 0 once the sweep is finished, 128 + the signal when one stopped it (130 for
+    SIGINT, 143 for SIGTERM, 129 for SIGHUP; the recorded jobs stay for the next run);
+    bad flags, and an ``--out`` folder that another bench is writing, raise
+    :class:`~turtlescout.errors.InputError`. A world file that does not load is
+    recorded as its jobs' ``bad-world`` (with a warning), unless no arena is left.
     """
     if args.report is not None:
         return _report(args.report)
@@ -114,8 +122,9 @@ def _jobs(args):
         parse_seed_range,
         world_file_arenas,
     )
-    from turtlescout.contest.runner import check_governor
-    from turtlescout.robot.mapping.base import make_mapper
+    from turtlescout.contest.runner import check_governor, check_time_limit
+    from turtlescout.robot.mapping.base import check_mapper
+    from turtlescout.sandbox import check_sandbox
     from turtlescout.sim.odometry import noise_profile
 
     if args.arena_seeds is None and not args.worlds:
@@ -132,15 +141,24 @@ def _jobs(args):
         arenas += [generated_arena(s, family) for family in families for s in seeds]
     if args.worlds:
         with for_flag("--worlds"):
-            arenas += world_file_arenas(args.worlds, args.model_path)
+            worlds = world_file_arenas(args.worlds, args.model_path, keep_bad=True)
+            bad = [a for a in worlds if a.error is not None]
+            if bad and len(bad) == len(worlds) and not arenas:  # nothing could be played
+                raise InputError(bad[0].error)
+        for arena in bad:
+            print(f"turtlescout: warning: --worlds: {arena.error} (its jobs are recorded "
+                  "as bad-world)", file=sys.stderr)
+        arenas += worlds
+    with for_flag("--sandbox"):
+        check_sandbox(args.sandbox)
     controllers = parse_names(args.controllers, "--controllers")
     with for_flag("--controllers"):  # fail fast, before any work, on a bad name
         for spec in controllers:
-            check_controller(spec)
+            check_controller(spec, sandbox=args.sandbox)
     mappers = parse_names(args.mappers, "--mapper")
     with for_flag("--mapper"):
         for name in mappers:
-            make_mapper(name)
+            check_mapper(name, sandbox=args.sandbox)
     noises = parse_names(args.odometry_noise, "--odometry-noise")
     with for_flag("--odometry-noise"):
         for name in noises:
@@ -151,9 +169,11 @@ def _jobs(args):
             check_governor(name)
     if not (math.isfinite(args.scan_noise) and args.scan_noise >= 0):
         raise InputError("--scan-noise: must be a number >= 0")
+    check_time_limit(args.time_limit, "--time-limit")
     seeds = parse_seed_range(args.seeds, "--seeds")
     return cross_product(arenas, controllers, mappers, noises, seeds, args.time_limit,
-                         governors=governors, scan_noise_std=args.scan_noise)
+                         governors=governors, scan_noise_std=args.scan_noise,
+                         sandbox=args.sandbox)
 
 
 def _sweep(args, jobs, timeout: float | None) -> int:
@@ -189,7 +209,7 @@ def _sweep(args, jobs, timeout: float | None) -> int:
             print(f"turtlescout: stopped: {outcome.done_before + outcome.recorded} of "
                   f"{outcome.total} jobs recorded in {args.out / RESULTS_FILE}; run the same "
                   "command again to finish", file=sys.stderr)
-            return EXIT_TERMINATED if outcome.stopped_by == signal.SIGTERM else EXIT_INTERRUPTED
+            return 128 + outcome.stopped_by if outcome.stopped_by else EXIT_INTERRUPTED
         results = read_results(args.out / RESULTS_FILE)
         _print_summary(write_summary(results.rows, args.out), args.out)
     return 0

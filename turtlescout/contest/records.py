@@ -26,10 +26,11 @@ class RunStatus(StrEnum):
     COMPLETED = "completed"
     CONTROLLER_ERROR = "controller-error"  # the controller raised or sent a bad command
     TAMPERED = "tampered"  # the robot moved as no robot can: something wrote the simulator
-    INTERRUPTED = "interrupted"  # Ctrl-C
+    INTERRUPTED = "interrupted"  # Ctrl-C, SIGTERM, SIGHUP (see turtlescout.contest.signals)
     CRASHED = "crashed"  # a fault of turtlescout's
     TIMEOUT = "timeout"  # bench only: the job exceeded its wall-time budget
-    WORKER_DIED = "worker-died"  # bench only: the worker process vanished
+    WORKER_DIED = "worker-died"  # bench only: the worker process vanished (or froze)
+    BAD_WORLD = "bad-world"  # bench only: the job's world file could not be loaded
 
 
 @dataclass
@@ -115,6 +116,6 @@ class RunRecord:
     scorer: Scorer | None = None
     metrics: dict = field(default_factory=dict)
     explored_at_s: float | None = None  # when the controller declared the arena explored
-    stop_signal: int | None = None  # SIGINT or SIGTERM, when one interrupted the run
+    stop_signal: int | None = None  # the signal (SIGINT, SIGTERM, ...) that interrupted it
     # The SLAM's final best particle's trajectory (t, x, y, yaw) in the world, if any.
     best_trajectory: np.ndarray | None = None

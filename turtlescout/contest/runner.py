@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import contextlib
 import math
+import numbers
 import signal
 import time
 import traceback
@@ -22,7 +23,7 @@ from turtlescout.contest.observers import ObserverGroup, RunObserver, StepFrame
 from turtlescout.contest.records import RunConfig, RunRecord, RunStatus, TrajectoryRow
 from turtlescout.contest.referee import Referee, RefereeConfig
 from turtlescout.contest.scoring import Scorer, first_time_reaching
-from turtlescout.contest.signals import StopSignals
+from turtlescout.contest.signals import StopSignals, signal_name
 from turtlescout.errors import InputError
 from turtlescout.geometry import Pose2D
 from turtlescout.msgs import Observation, Twist
@@ -145,7 +146,10 @@ class Contest:
             self._next_coverage += COVERAGE_PERIOD_S
             if self.progress is not None:
                 wall = time.perf_counter() - self.start_wall
-                self.progress(now, coverage, now / wall if wall > 0 else 0.0)
+                try:
+                    self.progress(now, coverage, now / wall if wall > 0 else 0.0)
+                except OSError:  # the terminal it draws on is gone (a dropped ssh): go on
+                    self.progress = None
         bumps = rec.referee.bumps
         self.watchers.on_step(
             StepFrame(now, truth, obs, cmd, controller_status(self.controller), coverage,
@@ -183,7 +187,7 @@ class Contest:
         rec.sim_time_s = min(sim.time, config.time_limit_s)
         rec.wall_time_s = time.perf_counter() - self.start_wall
         rec.final_map = self.mapper.grid()
-        rec.explored_at_s = getattr(self.controller, "explored_at_s", None)
+        rec.explored_at_s = _explored_at(self.controller, config.time_limit_s)
         rec.best_trajectory = _best_trajectory(self.mapper, config.world.start)
         rec.metrics = compute_metrics(rec)
         with _ignore_interrupt():
@@ -203,8 +207,10 @@ def run_contest(
 
     Never raises for controller faults: the record's status says what happened. A
     ``KeyboardInterrupt`` ends the run with status ``interrupted``; the record is
-    still complete up to that point; so does SIGTERM (``stop`` handles both; pass one
-    that stays active while the caller writes the outputs).
+    still complete up to that point; so do SIGTERM, SIGHUP and the other signals of
+    :mod:`~turtlescout.contest.signals` (``stop`` handles them; pass one that stays
+    active while the caller writes the outputs: a signal after the contest is held
+    until its block ends).
     """
     stop = stop or StopSignals()
     status, error, trace = RunStatus.COMPLETED, None, None
@@ -224,10 +230,12 @@ def run_contest(
             trace = exc.traceback or traceback.format_exc()
         except KeyboardInterrupt:
             status = RunStatus.INTERRUPTED
-            error = ("interrupted by SIGTERM" if stop.received == signal.SIGTERM
-                     else "interrupted by the user")
+            error = ("interrupted by the user" if stop.received in (None, signal.SIGINT)
+                     else f"interrupted by {signal_name(stop.received)}")
         except Exception as exc:  # a fault of ours: keep what we have, report it
             status, error, trace = RunStatus.CRASHED, repr(exc), traceback.format_exc()
+        # The contest is over: a signal from now on waits until the outputs are written.
+        stop.hold()
         contest.record.stop_signal = stop.received
         return contest.finish(status, error, trace)
 
@@ -239,9 +247,27 @@ def check_governor(mode: str) -> None:
                          f"(expected {', '.join(GOVERNOR_MODES)})")
 
 
+def check_time_limit(value, name: str = "time_limit_s") -> None:
+    """Raise :class:`InputError` for a time limit shorter than one control period.
+
+    A contest is played in control periods of 0.1 s; a shorter one would have no
+    step, and the referee no sample before its end. Other bad values (not a number,
+    not > 0) are :func:`turtlescout.api.check_settings`' to refuse.
+    """
+    if (isinstance(value, int | float) and not isinstance(value, bool)
+            and 0 < value < CONTROL_PERIOD_S - 1e-12):
+        raise InputError(f"{name}: must be at least one control period "
+                         f"({CONTROL_PERIOD_S:g} s), got {value:g}")
+
+
 def make_governor(config: RunConfig) -> SpeedGovernor | bool:
-    """The speed governor of a run, from ``config.governor``."""
+    """The speed governor of a run, from ``config.governor``.
+
+    Raises :class:`InputError` for an unknown mode, or a time limit it cannot govern
+    (shorter than one control period: :func:`check_time_limit`).
+    """
     check_governor(config.governor)
+    check_time_limit(config.time_limit_s)
     if config.governor == "off":
         return False
     return SpeedGovernor(GovernorConfig(time_limit_s=config.time_limit_s,
@@ -270,6 +296,20 @@ def pose_errors(trajectory: list[TrajectoryRow]) -> tuple[float | None, float | 
     if len(err) == 0:
         return None, None
     return float(np.sqrt(np.mean(err**2))), float(err[-1])
+
+
+def _explored_at(controller, time_limit_s: float) -> float | None:
+    """When the controller says it had explored the arena: a time within the contest
+    (0 to the time limit, s), else None (a negative, non-finite or later one is no
+    claim a contest can record)."""
+    try:
+        value = getattr(controller, "explored_at_s", None)
+        if isinstance(value, bool) or not isinstance(value, numbers.Real):
+            return None
+        value = float(value)
+    except Exception:  # a property that raises, an int too large for a float
+        return None
+    return value if math.isfinite(value) and 0.0 <= value <= time_limit_s + 1e-9 else None
 
 
 class _ignore_interrupt:

@@ -80,10 +80,31 @@ def checked_command(cmd) -> Twist:
         raise BadCommand(f"step() returned {type(cmd).__name__}, expected Twist")
     fields = (cmd.linear_x, cmd.angular_z)
     if not all(isinstance(v, numbers.Real) and not isinstance(v, bool) for v in fields):
-        raise BadCommand(f"step() returned a Twist with non-numeric fields {cmd}")
-    if not (math.isfinite(cmd.linear_x) and math.isfinite(cmd.angular_z)):
-        raise BadCommand(f"step() returned a non-finite command {cmd}")
-    return Twist(float(cmd.linear_x), float(cmd.angular_z))
+        raise BadCommand(f"step() returned a Twist with non-numeric fields "
+                         f"{_describe_twist(fields)}")
+    try:
+        linear, angular = float(fields[0]), float(fields[1])
+    except Exception:  # an int too large for a float (OverflowError), a bad __float__
+        linear = angular = math.inf
+    if not (math.isfinite(linear) and math.isfinite(angular)):
+        raise BadCommand(f"step() returned a non-finite command "
+                         f"{_describe_twist(fields)}")
+    return Twist(linear, angular)
+
+
+def _describe_twist(fields) -> str:
+    return f"Twist(linear_x={_describe(fields[0])}, angular_z={_describe(fields[1])})"
+
+
+def _describe(value) -> str:
+    """A short text for a command field, whatever it is (``10**5000`` has no str())."""
+    if isinstance(value, int) and not isinstance(value, bool) and abs(value) > 10**30:
+        return f"an integer of about {int(value.bit_length() * math.log10(2)) + 1} digits"
+    try:
+        text = repr(value)
+    except Exception:
+        text = f"a {type(value).__name__}"
+    return text if len(text) <= 60 else text[:57] + "..."
 
 
 def controller_status(controller) -> str | None:
