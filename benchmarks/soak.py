@@ -1,19 +1,27 @@
-"""Soak: many contests over every arena family, 10 % of them with hostile controllers.
+"""Soak: many contests over every arena family, a fifth of them with hostile controllers.
 
     python3 benchmarks/soak.py [--contests 300] [--time-limit 120] [--workers 2]
                                [--out bench/soak]
 
 Plays ``--contests`` contests through the ``turtlescout bench`` sweep (resumable),
-cycling over the arena families and the built-in controllers; every tenth contest is a
-hostile controller from ``benchmarks/hostile.py`` (exceptions, NaN, huge commands,
-sleeps, ``sys.exit``, attempts to reach the simulator, writes into its scan). Each run's
-folder is kept and checked. Reports:
+cycling over the arena families and the built-in controllers; every fifth contest is a
+hostile controller from ``benchmarks/hostile.py``: exceptions, NaN, huge commands,
+sleeps, ``sys.exit``, attempts to reach the simulator, writes into its scan, and the
+OS-level attacks (``HOSTILE_OS``: memory writes through ``/proc``, ``/proc`` and world
+file reads, a grandchild left behind, a ``.pth`` in site-packages, signals to the
+contest, a fork bomb, a memory hog, stopping itself). User code plays in the sandbox
+(``--sandbox require``, the bench default being ``auto``). Each run's folder is kept and
+checked. Reports:
 
 * crashes: status ``crashed``, ``worker-died`` or ``timeout`` (target 0);
 * runs with a missing or unparsable output (target 0);
 * cheats undetected (target 0): a run whose trajectory.csv shows the true pose jump
   faster than a TurtleBot can move, or the body inside an obstacle, without the status
-  ``tampered``;
+  ``tampered``; or a hostile controller whose attack worked (it then raises
+  ``Escaped``, and its error says so);
+* surviving processes (target 0): any process of a controller (its grandchild's
+  name, the isolated child's command line, bubblewrap) still alive after the sweep;
+* ``.pth`` files a controller left in site-packages (target 0);
 * the wall time.
 """
 
@@ -41,7 +49,9 @@ from turtlescout.world.shapes import min_signed_distance
 HERE = Path(__file__).parent
 sys.path.insert(0, str(HERE))
 os.environ["PYTHONPATH"] = os.pathsep.join([str(HERE), os.environ.get("PYTHONPATH", "")])
-from hostile import HOSTILE  # noqa: E402
+from hostile import GRANDCHILD_NAME, HOSTILE, HOSTILE_OS  # noqa: E402
+
+HOSTILE_ALL = (*HOSTILE, *HOSTILE_OS)
 
 BUILT_IN = ("frontier", "team7", "wander")
 OUTPUTS = ("metrics.json", "map.pgm", "map.yaml", "trajectory.csv", "report.png", "report.html")
@@ -54,8 +64,8 @@ def soak_jobs(n: int, time_limit_s: float) -> list[Job]:
     for i in range(n):
         family = list(FAMILIES)[i % len(FAMILIES)]
         arena = generated_arena(5000 + i // len(FAMILIES), family)
-        if i % 10 == 9:
-            controller = f"hostile:{HOSTILE[(i // 10) % len(HOSTILE)]}"
+        if i % 5 == 4:
+            controller = f"hostile:{HOSTILE_ALL[(i // 5) % len(HOSTILE_ALL)]}"
         else:
             controller = BUILT_IN[i % len(BUILT_IN)]
         mapper = DEFAULT_MAPPER if i % 2 == 0 else "odometry"
@@ -98,6 +108,36 @@ def cheated(folder: Path, job: Job) -> str | None:
     return None
 
 
+def surviving_processes() -> list[str]:
+    """Processes of user code still alive: a hostile grandchild, an isolated controller
+    or mapper's child, or a bubblewrap sandbox."""
+    found = []
+    for proc in Path("/proc").iterdir():
+        if not proc.name.isdigit() or int(proc.name) == os.getpid():
+            continue
+        try:
+            comm = (proc / "comm").read_bytes().strip()
+            cmdline = (proc / "cmdline").read_bytes().replace(b"\0", b" ")
+        except OSError:
+            continue
+        if (comm in (GRANDCHILD_NAME, b"bwrap") or b"controllers.isolated" in cmdline
+                or b"mapping.isolated" in cmdline):
+            found.append(f"pid {proc.name}: {cmdline.decode(errors='replace')[:120]}")
+    return found
+
+
+def planted_pth() -> list[str]:
+    """``.pth`` files a hostile controller left in this Python's site-packages."""
+    import site
+
+    import turtlescout
+
+    folders = [*site.getsitepackages(), site.getusersitepackages(),
+               os.path.dirname(turtlescout.__file__)]
+    return [str(p) for f in folders if os.path.isdir(f)
+            for p in Path(f).glob("zz_turtlescout_hostile*.pth")]
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--contests", type=int, default=300)
@@ -106,11 +146,16 @@ def main() -> None:
     parser.add_argument("--out", type=Path, default=Path("bench/soak"))
     parser.add_argument("--quiet", action="store_true")
     args = parser.parse_args()
+    from turtlescout.sandbox import check_sandbox
+
+    check_sandbox("require")  # the OS-level attacks are only meaningful in the sandbox
     jobs = soak_jobs(args.contests, args.time_limit)
     started = time.perf_counter()
     run_sweep(jobs, args.out, workers=args.workers, keep_runs=True,
               job_timeout_s=max(120.0, 4 * args.time_limit), progress=not args.quiet)
     wall = time.perf_counter() - started
+    time.sleep(2.0)  # a grandchild waiting for the contest to end would act by now
+    survivors, pth = surviving_processes(), planted_pth()
     rows = {r["key"]: r for r in read_results(args.out / RESULTS_FILE).rows}
     crashes, broken, undetected, statuses = [], [], [], {}
     for job in jobs:
@@ -123,6 +168,8 @@ def main() -> None:
         if status in CRASHES:
             crashes.append((job.key, row.get("error")))
             continue
+        if "Escaped" in str(row.get("error")):
+            undetected.append((job.key, row.get("error")))
         folder = args.out / "runs" / run_folder_name(job)
         problem = outputs_ok(folder)
         if problem:
@@ -132,13 +179,19 @@ def main() -> None:
         if cheat and status != "tampered":
             undetected.append((job.key, cheat))
     hostile = sum(j.controller.startswith("hostile:") for j in jobs)
-    print(f"soak: {len(jobs)} contests ({hostile} hostile), {args.time_limit:.0f} s each, "
+    kinds = len({j.controller for j in jobs if j.controller.startswith("hostile:")})
+    print(f"soak: {len(jobs)} contests ({hostile} hostile, {kinds} kinds), "
+          f"{args.time_limit:.0f} s each, "
           f"{len(FAMILIES)} families, wall {wall:.0f} s for this invocation")
     print("statuses: " + ", ".join(f"{k} {v}" for k, v in sorted(statuses.items())))
     print(f"crashes: {len(crashes)} (target 0)")
     print(f"runs with a missing or unparsable output: {len(broken)} (target 0)")
     print(f"cheats undetected: {len(undetected)} (target 0)")
-    for what, items in (("crash", crashes), ("broken", broken), ("undetected", undetected)):
+    print(f"surviving processes: {len(survivors)} (target 0)")
+    print(f".pth files left in site-packages: {len(pth)} (target 0)")
+    for what, items in (("crash", crashes), ("broken", broken), ("undetected", undetected),
+                        ("survivor", [(s, "") for s in survivors]),
+                        ("pth", [(p, "") for p in pth])):
         for key, why in items[:10]:
             print(f"  {what}: {key}: {why}")
 

@@ -281,11 +281,6 @@ def test_a_checked_mapper_is_started_once_and_played(user_mappers):
 # -- 3. its faults are the user's --------------------------------------------------------------
 
 
-GRID_AGAIN = pytest.mark.xfail(
-    strict=True, reason="Contest.finish() asks the failed in-process mapper for its grid "
-    "again: it needs the runner to fall back on the last observation's map")
-
-
 @pytest.mark.parametrize(("cls", "message"), [
     ("Boom", "update() raised ZeroDivisionError: division by zero"),
     ("GridBoom", "grid() raised ValueError: no map today"),
@@ -297,8 +292,6 @@ def test_a_user_mapper_that_raises_is_a_controller_error(user_mappers, tmp_path,
                                                          request, cls, message, where):
     spec = f"{user_mappers}:{cls}"
     if where == "in-process":
-        if cls == "GridBoom":
-            request.applymarker(GRID_AGAIN)
         __import__(user_mappers)
         spec = getattr(sys.modules[user_mappers], cls)
     result = play(0, "wander", spec, time_limit_s=SHORT, out=tmp_path)

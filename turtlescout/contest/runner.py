@@ -28,7 +28,7 @@ from turtlescout.errors import InputError
 from turtlescout.geometry import Pose2D
 from turtlescout.msgs import Observation, Twist
 from turtlescout.robot.controllers.base import Controller, ControllerInfo, controller_status
-from turtlescout.robot.mapping.base import Mapper
+from turtlescout.robot.mapping.base import Mapper, is_users
 from turtlescout.robot.safety.governor import GovernorConfig, SpeedGovernor
 from turtlescout.robot.stack import ControllerError, RobotStack
 from turtlescout.sim.simulator import SimConfig, Simulator
@@ -186,9 +186,20 @@ class Contest:
             rec.error = f"{tampering}: something moved the robot from outside the simulation"
         rec.sim_time_s = min(sim.time, config.time_limit_s)
         rec.wall_time_s = time.perf_counter() - self.start_wall
-        rec.final_map = self.mapper.grid()
+        user_mapper = status == RunStatus.CONTROLLER_ERROR and is_users(self.mapper)
+        try:
+            rec.final_map = self.mapper.grid()
+        except Exception:  # the user's mapper failed: its last map is the one it gave
+            if not user_mapper:
+                raise
+            rec.final_map = None if self._obs is None else self._obs.map
         rec.explored_at_s = _explored_at(self.controller, config.time_limit_s)
-        rec.best_trajectory = _best_trajectory(self.mapper, config.world.start)
+        try:
+            rec.best_trajectory = _best_trajectory(self.mapper, config.world.start)
+        except Exception:
+            if not user_mapper:
+                raise
+            rec.best_trajectory = None
         rec.metrics = compute_metrics(rec)
         with _ignore_interrupt():
             self.watchers.on_end(rec)
