@@ -32,6 +32,7 @@ import json
 import os
 import sys
 import time
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -53,6 +54,8 @@ from hostile import GRANDCHILD_NAME, HOSTILE, HOSTILE_OS  # noqa: E402
 
 HOSTILE_ALL = (*HOSTILE, *HOSTILE_OS)
 
+# A controller that fails at its first step leaves a trajectory.csv of its header only.
+warnings.filterwarnings("ignore", "loadtxt: input contained no data")
 BUILT_IN = ("frontier", "team7", "wander")
 OUTPUTS = ("metrics.json", "map.pgm", "map.yaml", "trajectory.csv", "report.png", "report.html")
 CRASHES = ("crashed", "worker-died", "timeout")
