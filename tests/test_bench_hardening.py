@@ -469,3 +469,13 @@ def test_a_bench_stopped_by_sighup_exits_129_and_keeps_what_it_recorded(tmp_path
             proc.wait()
     assert proc.returncode == 128 + signal.SIGHUP, err
     assert "Traceback" not in err and "run the same command again to finish" in err
+
+
+def test_a_controller_name_that_looks_like_a_formula_is_drawn_as_written(tmp_path):
+    from turtlescout.bench.summary import save_coverage_plot
+
+    rows = [{"key": f"k{i}", "status": "completed", "controller": name, "mapper": "odometry",
+             "coverage": 0.5, "coverage_curve": [[0.0, 0.0], [1.0, 0.5]]}
+            for i, name in enumerate(["a$^$b:Bot", "wander"])]
+    save_coverage_plot(rows, tmp_path / "coverage.png")
+    assert (tmp_path / "coverage.png").stat().st_size > 0

@@ -339,9 +339,9 @@ FIELD_ERRORS = [
         _set(("start",), {"x": -1.75, "y": -2.1, "yaw_deg": 45}),
         "start: robot at (-1.75, -2.1) overlaps obstacles[3]",
     ),
-    (
-        _set(("start",), {"x": 0.0, "y": -3.0 + BASE_RADIUS - 0.01}),
-        "start: robot at (0, -2.832) overlaps obstacles[0] 'wall-south'",
+    (  # 5 cm into the wall: more than the 2 cm a start is moved clear (test_world_hardening)
+        _set(("start",), {"x": 0.0, "y": -3.0 + BASE_RADIUS - 0.05}),
+        "start: robot at (0, -2.872) overlaps obstacles[0] 'wall-south'",
     ),
 ]
 

@@ -262,7 +262,8 @@ def save_coverage_plot(rows: list[dict[str, Any]], path: Path) -> None:
     ax.set_title("coverage: median and interquartile range over runs", fontsize=10)
     ax.grid(alpha=0.3)
     if bands:
-        ax.legend(loc="lower right", fontsize=9)
+        for text in ax.legend(loc="lower right", fontsize=9).get_texts():
+            text.set_parse_math(False)  # controller names are user text, not formulas
     fig.savefig(path)
 
 

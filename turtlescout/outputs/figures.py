@@ -1,12 +1,19 @@
-"""Pictures of arenas, drawn to scale with matplotlib's object-oriented API (no GUI)."""
+"""Pictures of arenas, drawn to scale with matplotlib's object-oriented API (no GUI).
+
+Text that comes from the user (world, file, controller and obstacle names) is drawn
+as it is: never read as a mathtext formula (``a $^$ b``) or handed to LaTeX, see
+:data:`PLAIN_TEXT`.
+"""
 
 from __future__ import annotations
 
 import math
 import os
+from typing import BinaryIO
 
 import numpy as np
 from matplotlib.axes import Axes
+from matplotlib.collections import PatchCollection
 from matplotlib.figure import Figure
 from matplotlib.lines import Line2D
 from matplotlib.patches import Circle, Patch, Polygon
@@ -19,6 +26,9 @@ LOW_COLOUR = "#b5452f"  # brick red
 START_COLOUR = "#1f77b4"
 START_FILL = (0.12, 0.47, 0.71, 0.15)  # START_COLOUR, mostly transparent
 LOW_LABEL = "low wall (invisible to scan)"
+# Keyword arguments of every matplotlib text that holds user text: shown literally,
+# whatever its dollars and backslashes, and whatever a matplotlibrc says of usetex.
+PLAIN_TEXT = {"parse_math": False, "usetex": False}
 
 
 def obstacle_patch(ob: Obstacle, **style) -> Circle | Polygon:
@@ -58,12 +68,14 @@ def draw_arena(
     list
         Legend handles for what was drawn (pass them to ``ax.legend``).
     """
-    has_tall = has_low = False
-    for ob in world.obstacles:
-        colour = tall_colour if ob.visible else low_colour
-        has_tall |= ob.visible
-        has_low |= not ob.visible
-        ax.add_patch(obstacle_patch(ob, facecolor=colour, edgecolor=colour, linewidth=0.5))
+    tall = [obstacle_patch(ob) for ob in world.obstacles if ob.visible]
+    low = [obstacle_patch(ob) for ob in world.obstacles if not ob.visible]
+    has_tall, has_low = bool(tall), bool(low)
+    # One collection per colour: thousands of obstacles draw as fast as a few.
+    for patches, colour in ((tall, tall_colour), (low, low_colour)):
+        if patches:
+            ax.add_collection(PatchCollection(patches, facecolor=colour, edgecolor=colour,
+                                              linewidth=0.5), autolim=False)
 
     handles: list = []
     if has_tall:
@@ -81,7 +93,8 @@ def draw_arena(
 
 
 def save_arena_png(
-    world: World, path: str | os.PathLike[str], *, dpi: int = 120, title: str | None = None
+    world: World, path: str | os.PathLike[str] | BinaryIO, *, dpi: int = 120,
+    title: str | None = None, format: str | None = None
 ) -> None:
     """Save a titled, to-scale picture of an arena with metre axes and a legend.
 
@@ -89,17 +102,20 @@ def save_arena_png(
     ----------
     world : World
         The arena.
-    path : str or path-like
-        Destination PNG.
+    path : str, path-like or binary file
+        Destination (a PNG unless ``format`` says otherwise).
     dpi : int
         Resolution; the figure is 6.4 x 6.4 inches.
     title : str, optional
-        Defaults to the world's name (or its source).
+        Defaults to the world's name (or its source); drawn as it is, never as a
+        formula.
+    format : str, optional
+        ``"png"``, ``"svg"``, ``"pdf"``...; by default from the file's suffix, else PNG.
     """
     fig = Figure(figsize=(6.4, 6.4), layout="constrained")
     ax = fig.add_subplot()
     handles = draw_arena(ax, world)
-    ax.set_title(title if title is not None else world.name or world.source)
+    ax.set_title(title if title is not None else world.name or world.source, **PLAIN_TEXT)
     ax.set_xlabel("x (m)")
     ax.set_ylabel("y (m)")
     ax.grid(True, color="#dddddd", linewidth=0.5)
@@ -112,7 +128,7 @@ def save_arena_png(
         frameon=False,
         fontsize="small",
     )
-    fig.savefig(path, dpi=dpi)
+    fig.savefig(path, dpi=dpi, format=format)
 
 
 def _draw_start(ax: Axes, world: World) -> Line2D:

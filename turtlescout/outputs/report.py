@@ -13,7 +13,7 @@ from matplotlib.transforms import Affine2D
 
 from turtlescout.contest.records import mapper_label
 from turtlescout.msgs import OccupancyGrid
-from turtlescout.outputs.figures import draw_arena
+from turtlescout.outputs.figures import PLAIN_TEXT, draw_arena
 
 if TYPE_CHECKING:
     from turtlescout.contest.records import RunRecord
@@ -79,7 +79,7 @@ def save_report(rec: RunRecord, path: Path) -> None:
                                             s=40, zorder=5, label=label))
     ax_arena.legend(handles=handles, loc="upper center", bbox_to_anchor=(0.5, -0.13), ncol=3,
                     fontsize=7, frameon=False)
-    ax_arena.set_title(f"{world.name or world.source}: arena and paths")
+    ax_arena.set_title(f"{world.name or world.source}: arena and paths", **PLAIN_TEXT)
     ax_arena.set_xlabel("x (m)")
     ax_arena.set_ylabel("y (m)")
 
@@ -90,7 +90,8 @@ def save_report(rec: RunRecord, path: Path) -> None:
     ax_map.set_xlim(xmin, xmax)
     ax_map.set_ylim(ymin, ymax)
     ax_map.set_aspect("equal")
-    ax_map.set_title(f"final map, accuracy {_fmt(m.get('map_accuracy'))}\n{mapper_label(m)}")
+    ax_map.set_title(f"final map, accuracy {_fmt(m.get('map_accuracy'))}\n{mapper_label(m)}",
+                     **PLAIN_TEXT)
     ax_map.set_xlabel("x (m)")
 
     curve = np.asarray(m.get("coverage_curve", []), dtype=float).reshape(-1, 2)
@@ -106,7 +107,8 @@ def save_report(rec: RunRecord, path: Path) -> None:
     ax_cov.grid(alpha=0.3)
     ax_cov.set_title(
         f"{m.get('controller')}: coverage {100 * m.get('coverage', 0):.1f}% "
-        f"of {m.get('explorable_m2', 0):.1f} m²"
+        f"of {m.get('explorable_m2', 0):.1f} m²",
+        **PLAIN_TEXT,
     )
     summary = "\n".join([
         f"status {m.get('status')}, path {m.get('path_length_m', 0):.1f} m",
@@ -117,7 +119,7 @@ def save_report(rec: RunRecord, path: Path) -> None:
         f"moved after limit {m.get('moved_after_limit_m', 0):.3f} m",
         f"{m.get('realtime_factor', 0):.0f}x real time",
     ])
-    ax_cov.text(0.97, 0.45, summary, transform=ax_cov.transAxes, fontsize=7, va="top",
+    ax_cov.text(0.97, 0.45, summary, transform=ax_cov.transAxes, fontsize=7, va="top", **PLAIN_TEXT,
                 ha="right", bbox={"facecolor": "white", "alpha": 0.8, "edgecolor": "#cccccc"})
     fig.tight_layout()
     fig.savefig(path)

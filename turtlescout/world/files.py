@@ -23,6 +23,15 @@ Limits, for the obstacles of Gazebo worlds (:mod:`turtlescout.world.gazebo`) too
   raster of about 4000 x 4000 cells of 5 cm (some 1.5 GB while it is built), where a
   huge finite number would otherwise ask for many gigabytes or overflow. The mapper
   covers 20 m, so real arenas stay far inside these limits.
+* A world has at most :data:`MAX_OBSTACLES` (2000) obstacles, a YAML world file at
+  most :data:`MAX_YAML_BYTES` (2 MiB) and a Gazebo one :data:`MAX_FILE_BYTES` (16
+  MiB); the file must be a regular file (not a device, a pipe or a folder). Both
+  are checked before the work they would cost: the size before reading, and the
+  YAML reader stops at the first obstacle over the limit.
+* A start whose robot disk overlaps an obstacle by at most :data:`NUDGE_LIMIT`
+  (2 cm, as a saved Gazebo pose may, where the solver pushes the robot out) is moved
+  clear by the smallest step that clears every obstacle, with a one-line warning
+  naming the file, the obstacle and the distance; a deeper overlap is an error.
 * The file is plain YAML: anchors and aliases (``&a``, ``*a``, and so ``<<: *a``)
   and duplicate keys are errors naming the line, as is nesting deeper than
   :data:`MAX_DEPTH`; a value quoted in a message is cut to about
@@ -35,15 +44,18 @@ import math
 import os
 import re
 import reprlib
-from collections.abc import Sequence
+import stat
+import sys
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import yaml
 
 from turtlescout.errors import input_error
 from turtlescout.turtlebot2 import BASE_RADIUS
-from turtlescout.world.model import Obstacle, Pose2D, World
+from turtlescout.world.model import MAX_OBSTACLES, Obstacle, Pose2D, World
 from turtlescout.world.shapes import min_signed_distance, signed_distance
 
 FORMAT = "turtlescout-world/1"
@@ -62,14 +74,21 @@ MAX_COORD = 50.0  # m: |x|, |y| of every obstacle centre and of the start
 MAX_SIZE = 50.0  # m: the largest size_x, size_y, radius and height
 MAX_DEPTH = 16  # YAML nesting levels, scalars included (a world file needs 4)
 QUOTE_LIMIT = 60  # characters of a value quoted in an error message
+MAX_FILE_BYTES = 16 * 1024 * 1024  # bytes of a Gazebo world (and of each file it includes)
+# Bytes of a YAML world file: 1 KiB an obstacle at MAX_OBSTACLES, five times what
+# save_world writes; the pure-Python YAML reader takes some 3 s a MiB.
+MAX_YAML_BYTES = 2 * 1024 * 1024
+NUDGE_LIMIT = 0.02  # m: the deepest start overlap that is moved clear, not refused
 YAML_PROBLEM_LIMIT = 160  # characters of a YAML parser's own message
 
 
 GAZEBO_SUFFIXES = (".world", ".sdf")
 
+Warn = Callable[[str], None]
+
 
 def load_world(path: str | os.PathLike[str], model_path: Sequence[str | os.PathLike[str]] = (),
-               start: Pose2D | None = None) -> World:
+               start: Pose2D | None = None, warn: Warn | None = None) -> World:
     """Read and validate a world file: ``turtlescout-world/1`` YAML or a Gazebo world.
 
     Parameters
@@ -81,6 +100,9 @@ def load_world(path: str | os.PathLike[str], model_path: Sequence[str | os.PathL
         For a Gazebo world: folders to resolve ``model://NAME`` in.
     start : Pose2D, optional
         For a Gazebo world: the start pose, instead of the saved robot's.
+    warn : callable, optional
+        Called with each one-line warning (default: print it to stderr), such as a
+        start moved clear of an obstacle it overlapped by a few millimetres.
 
     Returns
     -------
@@ -97,27 +119,81 @@ def load_world(path: str | os.PathLike[str], model_path: Sequence[str | os.PathL
     if Path(path).suffix.lower() in GAZEBO_SUFFIXES:
         from turtlescout.world.gazebo import load_gazebo_world
 
-        return load_gazebo_world(path, [Path(p) for p in model_path], start)
+        return load_gazebo_world(path, [Path(p) for p in model_path], start, warn)
     if start is not None or model_path:
         raise input_error(source, "", "--start and --model-path are for Gazebo worlds only")
+    raw = read_input_file(path, source, limit=MAX_YAML_BYTES)
     try:
-        text = Path(path).read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise input_error(source, "", "file not found") from None
-    except IsADirectoryError:
-        raise input_error(source, "", "is a directory, not a world file") from None
+        text = raw.decode("utf-8")
     except UnicodeDecodeError:
         raise input_error(source, "", "not a text file (expected UTF-8 YAML)") from None
-    except OSError as exc:
-        raise input_error(source, "", f"cannot read: {exc.strerror or exc}") from None
     try:
         data = yaml.load(text, Loader=_WorldLoader)  # a stricter SafeLoader
     except yaml.YAMLError as exc:
         raise _yaml_error(source, exc) from None
-    return parse_world(data, source)
+    except RecursionError:  # deeper than MAX_DEPTH is refused first; this is a last guard
+        raise input_error(source, "", f"nested more than {MAX_DEPTH} levels deep") from None
+    return parse_world(data, source, warn)
 
 
-def parse_world(data: Any, source: str) -> World:
+def read_input_file(path: str | os.PathLike[str], source: str | None = None,
+                    what: str = "world file", limit: int = MAX_FILE_BYTES) -> bytes:
+    """The bytes of a regular file of at most ``limit`` bytes.
+
+    Raises
+    ------
+    InputError
+        One line naming the file (``source``, default ``str(path)``): not found, a
+        folder, not a regular file (a device such as ``/dev/zero``, a pipe, a
+        socket), larger than ``limit``, or unreadable. A pipe is refused without
+        blocking, and a file that grows or says it is empty (``/proc``) is read only
+        up to ``limit`` + 1 bytes.
+    """
+    source = str(path) if source is None else source
+    try:
+        fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0))
+    except FileNotFoundError:
+        raise input_error(source, "", "file not found") from None
+    except IsADirectoryError:
+        raise input_error(source, "", f"is a directory, not a {what}") from None
+    except (OSError, ValueError) as exc:  # ValueError: a NUL in the name
+        raise input_error(source, "", f"cannot read: {_os_reason(exc)}") from None
+    try:
+        info = os.fstat(fd)
+        if stat.S_ISDIR(info.st_mode):
+            raise input_error(source, "", f"is a directory, not a {what}")
+        if not stat.S_ISREG(info.st_mode):
+            raise input_error(source, "", f"not a regular file (a device, pipe or socket?), "
+                                          f"not a {what}")
+        if info.st_size > limit:
+            raise input_error(source, "", _too_big(info.st_size, what, limit))
+        chunks, size = [], 0
+        while size <= limit:  # os.read may return less than asked (and /proc says 0)
+            chunk = os.read(fd, limit + 1 - size)
+            if not chunk:
+                break
+            chunks.append(chunk)
+            size += len(chunk)
+        data = b"".join(chunks)
+    except OSError as exc:
+        raise input_error(source, "", f"cannot read: {_os_reason(exc)}") from None
+    finally:
+        os.close(fd)
+    if len(data) > limit:
+        raise input_error(source, "", _too_big(None, what, limit))
+    return data
+
+
+def _too_big(size: int | None, what: str, limit: int) -> str:
+    most = f"the {limit // (1024 * 1024)} MiB a {what} may have"
+    return f"{size} bytes, more than {most}" if size is not None else f"more than {most}"
+
+
+def _os_reason(exc: BaseException) -> str:
+    return _shorten(str(getattr(exc, "strerror", None) or exc), QUOTE_LIMIT)
+
+
+def parse_world(data: Any, source: str, warn: Warn | None = None) -> World:
     """Validate the decoded contents of a world file and build a :class:`World`.
 
     Parameters
@@ -127,6 +203,8 @@ def parse_world(data: Any, source: str) -> World:
     source : str
         Where the data came from, used in messages and as ``World.source``; the
         default name is its stem.
+    warn : callable, optional
+        Told of a start moved clear (:func:`clear_start`); default: stderr.
 
     Returns
     -------
@@ -165,11 +243,12 @@ def parse_world(data: Any, source: str) -> World:
         raise input_error(source, "obstacles", f"must be a list, got {_describe(items)}")
     if not items:
         raise input_error(source, "obstacles", "must list at least one obstacle")
+    check_obstacle_count(len(items), source)
     obstacles = tuple(
         _parse_obstacle(item, source, f"obstacles[{i}]") for i, item in enumerate(items)
     )
 
-    check_start_clear(start, obstacles, source)
+    start = clear_start(start, obstacles, source, warn)
     return World(obstacles=obstacles, start=start, name=name, source=source)
 
 
@@ -200,6 +279,11 @@ def save_world(world: World, path: str | os.PathLike[str]) -> None:
     path : str or path-like
         Destination; overwritten if it exists.
     """
+    Path(path).write_text(world_text(world), encoding="utf-8")
+
+
+def world_text(world: World) -> str:
+    """The text :func:`save_world` writes."""
     data = world_to_dict(world)
     title = " ".join(world.name.split())  # a comment must stay on one line
     lines = [
@@ -214,7 +298,7 @@ def save_world(world: World, path: str | os.PathLike[str]) -> None:
     lines.append(_flow_line("start", data["start"]))
     lines.append("obstacles:")
     lines += [f"  - {_flow(ob)}" for ob in data["obstacles"]]
-    Path(path).write_text("\n".join(lines) + "\n", encoding="utf-8")
+    return "\n".join(lines) + "\n"
 
 
 # --- validation helpers ----------------------------------------------------------------
@@ -266,16 +350,118 @@ def _parse_obstacle(raw: Any, source: str, where: str) -> Obstacle:
     return Obstacle(shape=shape, **values)
 
 
+def check_obstacle_count(count: int, source: str) -> None:
+    """Refuse a world of more than :data:`MAX_OBSTACLES` obstacles, in one line."""
+    if count > MAX_OBSTACLES:
+        raise input_error(source, "obstacles", f"{count} obstacles, more than the "
+                                               f"{MAX_OBSTACLES} a world may have")
+
+
 def check_start_clear(start: Pose2D, obstacles: tuple[Obstacle, ...], source: str) -> None:
     """Reject a start whose robot disk overlaps an obstacle (touching is allowed)."""
     if float(min_signed_distance(obstacles, start.x, start.y)) >= BASE_RADIUS:
         return
     for i, ob in enumerate(obstacles):
         if float(signed_distance(ob, start.x, start.y)) < BASE_RADIUS:
-            label = f"obstacles[{i}]" + (f" {short_repr(ob.name)}" if ob.name else "")
             raise input_error(
-                source, "start", f"robot at ({start.x:g}, {start.y:g}) overlaps {label}"
+                source, "start", f"robot at ({start.x:g}, {start.y:g}) overlaps "
+                                 f"{_obstacle_label(i, ob)}"
             )
+
+
+def _obstacle_label(i: int, ob: Obstacle) -> str:
+    return f"obstacles[{i}]" + (f" {short_repr(ob.name)}" if ob.name else "")
+
+
+def print_warning(message: str) -> None:
+    """Print a one-line warning to stderr, as the command line prints its errors."""
+    print(f"turtlescout: warning: {message}", file=sys.stderr, flush=True)
+
+
+def clear_start(start: Pose2D, obstacles: tuple[Obstacle, ...], source: str,
+                warn: Warn | None = None, what: str = "start") -> Pose2D:
+    """``start``, or the nearest pose clear of every obstacle if it overlaps them by at
+    most :data:`NUDGE_LIMIT`.
+
+    The robot disk may touch obstacles (a distance of ``BASE_RADIUS``, to within a
+    rounding error of a nanometre). One that overlaps them by up to ``NUDGE_LIMIT``
+    (a saved Gazebo pose can: the solver pushes the robot out at the first step) is
+    moved along the penetration normal, or by the smallest move that clears every
+    obstacle, the heading kept, and ``warn`` (default :func:`print_warning`) is told
+    in one line naming the file, the obstacle and the distance moved. The moved
+    start keeps the limits of :func:`limit_problem`.
+
+    Raises
+    ------
+    InputError
+        A deeper overlap, or one that no move of up to twice ``NUDGE_LIMIT`` clears:
+        ``source: start: robot at (x, y) overlaps obstacles[i] 'name'``, the first
+        obstacle it overlaps.
+    """
+    if float(min_signed_distance(obstacles, start.x, start.y)) >= BASE_RADIUS - _TOUCHING:
+        return start
+    depths = [BASE_RADIUS - float(signed_distance(ob, start.x, start.y)) for ob in obstacles]
+    worst = max(range(len(obstacles)), key=depths.__getitem__)
+    if depths[worst] <= NUDGE_LIMIT:
+        moved = _nudge(start, obstacles)
+        if moved is not None and not any(limit_problem(key, getattr(moved, key))
+                                         for key in COORD_FIELDS):
+            distance = math.hypot(moved.x - start.x, moved.y - start.y)
+            (warn or print_warning)(
+                f"{source}: {what}: robot at ({start.x:g}, {start.y:g}) overlapped "
+                f"{_obstacle_label(worst, obstacles[worst])} by {1000 * depths[worst]:.1f} "
+                f"mm; moved {1000 * distance:.1f} mm clear, to ({moved.x:.4f}, {moved.y:.4f})")
+            return moved
+    first = next(i for i, d in enumerate(depths) if d > 0.0)
+    raise input_error(source, what, f"robot at ({start.x:g}, {start.y:g}) overlaps "
+                                    f"{_obstacle_label(first, obstacles[first])}")
+
+
+# A nudge leaves this much (m) between the robot disk and the obstacles, against
+# rounding: the moved start is clear, not touching within a rounding error.
+_NUDGE_CLEARANCE = 1e-4
+# An overlap this small (m) is a rounding error of a disk that touches: left as it is.
+_TOUCHING = 1e-9
+
+
+def _nudge(start: Pose2D, obstacles: tuple[Obstacle, ...]) -> Pose2D | None:
+    """The nearest position to ``start`` whose robot disk clears every obstacle, found
+    within twice :data:`NUDGE_LIMIT` (None if there is none there).
+
+    First along the penetration normal of the obstacles overlapped (the gradient of
+    the distance), then, for a robot wedged between several, the nearest clear point
+    of a fine polar grid of candidate moves.
+    """
+    need = BASE_RADIUS + _NUDGE_CLEARANCE
+    near = tuple(ob for ob in obstacles
+                 if float(signed_distance(ob, start.x, start.y)) < need + 2 * NUDGE_LIMIT)
+    h = 1e-6
+    d0 = float(min_signed_distance(near, start.x, start.y))
+    gx = (float(min_signed_distance(near, start.x + h, start.y)) - d0) / h
+    gy = (float(min_signed_distance(near, start.x, start.y + h)) - d0) / h
+    norm = math.hypot(gx, gy)
+    if norm > 0.5:  # a well-defined normal (the distance's gradient has length 1)
+        ux, uy = gx / norm, gy / norm
+        step = need - d0
+        for _ in range(4):  # in a corner the first step may not clear the other side
+            x, y = start.x + step * ux, start.y + step * uy
+            d = float(min_signed_distance(near, x, y))
+            if d >= need:
+                return Pose2D(x, y, start.yaw)
+            step += need - d
+            if step > 2 * NUDGE_LIMIT:
+                break
+    # The smallest move that clears every obstacle, on rings 0.5 mm apart.
+    radii = np.arange(1, int(2 * NUDGE_LIMIT / 5e-4) + 1) * 5e-4
+    angles = np.linspace(0.0, 2 * math.pi, 720, endpoint=False)
+    px = start.x + radii[:, None] * np.cos(angles)[None, :]
+    py = start.y + radii[:, None] * np.sin(angles)[None, :]
+    ok = min_signed_distance(near, px, py) >= need
+    if not ok.any():
+        return None
+    ring = int(np.argmax(ok.any(axis=1)))
+    k = int(np.argmax(ok[ring]))
+    return Pose2D(float(px[ring, k]), float(py[ring, k]), start.yaw)
 
 
 def limit_problem(field: str, value: float) -> str | None:
@@ -389,6 +575,7 @@ class _WorldLoader(yaml.SafeLoader):
     def __init__(self, stream: str):
         super().__init__(stream)
         self._depth = 0
+        self._top_key: Any = None
 
     def compose_node(self, parent, index):
         event = self.peek_event()
@@ -397,6 +584,12 @@ class _WorldLoader(yaml.SafeLoader):
                            "files", event.start_mark)
         if self._depth >= MAX_DEPTH:
             raise _Refused(f"nested more than {MAX_DEPTH} levels deep", event.start_mark)
+        if self._depth == 1 and isinstance(index, yaml.ScalarNode):
+            self._top_key = index.value  # the top-level key whose value comes next
+        if (self._depth == 2 and isinstance(index, int) and index >= MAX_OBSTACLES
+                and self._top_key == "obstacles"):  # stop before reading the rest
+            raise _Refused(f"obstacles: more than the {MAX_OBSTACLES} a world may have",
+                           event.start_mark)
         self._depth += 1
         try:
             return super().compose_node(parent, index)

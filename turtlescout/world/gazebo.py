@@ -6,12 +6,23 @@ spheres, placed by the composed poses ``model ∘ link ∘ collision`` (nested m
 edited world, overrides the models' poses and scales their geometry. The obstacle's
 height is the top of its geometry above the floor, so a low wall stays invisible to
 the scan. The saved robot (``mobile_base``, as ``turtlebot_world.launch`` names it)
-is not an obstacle: its pose is the start pose.
+is not an obstacle: its pose is the start pose. A saved pose that overlaps an
+obstacle by at most 2 cm (Gazebo's solver pushes the robot out) is moved clear with
+a one-line warning (:func:`turtlescout.world.files.clear_start`).
 
 ``<include><uri>model://NAME</uri>`` is resolved through the model path (like
 ``GAZEBO_MODEL_PATH``): ``DIR/NAME/model.config`` names the ``model.sdf`` to read.
 Meshes are replaced by their file's bounding box where it can be read (STL, OBJ,
-COLLADA), else skipped; either way with a one-line warning naming the model.
+COLLADA), else skipped (unreadable, malformed, over :data:`MAX_MESH_BYTES`, nested
+too deep); either way with a one-line warning naming the model.
+
+Files are read as bytes and parsed with the encoding their XML declaration names
+(UTF-8 by default), so a ``model.sdf`` in ISO-8859-1 reads and one with bytes its
+encoding does not allow is a one-line error naming its file and line. The world
+file and every included file must be regular files of at most
+:data:`~turtlescout.world.files.MAX_FILE_BYTES`, with at most
+:data:`MAX_XML_ELEMENTS` elements each, and the world at most
+:data:`~turtlescout.world.files.MAX_OBSTACLES` obstacles (counted as they are read).
 
 Errors (malformed XML, a missing include, a non-numeric pose) are one-line
 :class:`~turtlescout.errors.InputError` naming the file, the line and the element.
@@ -24,7 +35,6 @@ from __future__ import annotations
 
 import math
 import os
-import sys
 import xml.parsers.expat
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass, field, replace
@@ -34,7 +44,15 @@ import numpy as np
 
 from turtlescout.errors import InputError
 from turtlescout.turtlebot2 import BASE_Z_MIN, ROBOT_HEIGHT
-from turtlescout.world.files import check_start_clear, limit_problem, short_repr
+from turtlescout.world.files import (
+    MAX_OBSTACLES,
+    check_obstacle_count,
+    clear_start,
+    limit_problem,
+    print_warning,
+    read_input_file,
+    short_repr,
+)
 from turtlescout.world.model import Obstacle, Pose2D, World
 
 SDF_VERSIONS = ("1.4", "1.5", "1.6", "1.7")
@@ -46,6 +64,8 @@ VERTICAL_TOLERANCE = 1e-6
 # The same tilt (about 0.08 degrees) for an axis lying flat: |cos| below sin(that angle),
 # so a roll of 1.5708 (as Gazebo writes pi/2) still lies on its side.
 HORIZONTAL_TOLERANCE = math.sqrt(2 * VERTICAL_TOLERANCE)
+MAX_XML_ELEMENTS = 500_000  # elements of one XML file (a 2000-model world has ~100 000)
+MAX_MESH_BYTES = 64 * 1024 * 1024  # a larger mesh file is skipped, with a warning
 
 Warn = Callable[[str], None]
 
@@ -53,7 +73,7 @@ Warn = Callable[[str], None]
 # -- a small XML tree that knows its line numbers ------------------------------------------
 
 
-@dataclass
+@dataclass(slots=True)
 class Element:
     """An XML element: tag, attributes, text, children and the line it starts on."""
 
@@ -72,31 +92,47 @@ class Element:
         return [c for c in self.children if c.tag == tag]
 
 
-def parse_xml(text: str, source: str) -> Element:
+class _TooManyElements(Exception):
+    pass
+
+
+def parse_xml(text: str | bytes, source: str, max_elements: int = MAX_XML_ELEMENTS
+              ) -> Element:
     """The root element of ``text``, with every element's line number.
+
+    ``text`` as bytes is decoded as its XML declaration says (UTF-8 by default).
 
     Raises
     ------
     InputError
         ``source: line N: malformed XML: <expat's message> (in <TAG> of line M)``,
-        naming the innermost element still open there.
+        naming the innermost element still open there (bytes that are not of the
+        file's encoding are "not well-formed (invalid token)" there); more than
+        ``max_elements`` elements.
     """
     parser = xml.parsers.expat.ParserCreate()
+    parser.buffer_text = True  # text in few large pieces, joined once
     stack: list[Element] = []
+    texts: list[list[str]] = []
     root: list[Element] = []
+    count = 0
 
     def start(tag, attrib):
+        nonlocal count
+        count += 1
+        if count > max_elements:
+            raise _TooManyElements
         el = Element(tag, dict(attrib), parser.CurrentLineNumber)
         (stack[-1].children if stack else root).append(el)
         stack.append(el)
+        texts.append([])
 
     def end(tag):
-        el = stack.pop()
-        el.text = el.text.strip()
+        stack.pop().text = "".join(texts.pop()).strip()
 
     def chars(data):
-        if stack:
-            stack[-1].text += data
+        if texts:
+            texts[-1].append(data)
 
     parser.StartElementHandler = start
     parser.EndElementHandler = end
@@ -108,6 +144,11 @@ def parse_xml(text: str, source: str) -> Element:
         inside = f" (in <{stack[-1].tag}> of line {stack[-1].line})" if stack else ""
         raise InputError(f"{source}: line {exc.lineno}: malformed XML: {message}{inside}"
                          ) from None
+    except _TooManyElements:
+        raise InputError(f"{source}: line {parser.CurrentLineNumber}: more than "
+                         f"{max_elements} XML elements") from None
+    except (LookupError, UnicodeError) as exc:  # an encoding Python does not know
+        raise InputError(f"{source}: cannot read: {short_repr(str(exc))}") from None
     return root[0]
 
 
@@ -226,21 +267,14 @@ def load_gazebo_world(path: str | os.PathLike[str], model_path: Sequence[str | P
         without obstacles.
     """
     source = str(path)
-    try:
-        text = Path(path).read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise InputError(f"{source}: file not found") from None
-    except IsADirectoryError:
-        raise InputError(f"{source}: is a directory, not a world file") from None
-    except (OSError, UnicodeDecodeError) as exc:
-        raise InputError(f"{source}: cannot read: {exc}") from None
-    return parse_gazebo_world(text, source, model_path, start, warn)
+    return parse_gazebo_world(read_input_file(path, source), source, model_path, start, warn)
 
 
-def parse_gazebo_world(text: str, source: str, model_path: Sequence[str | Path] = (),
+def parse_gazebo_world(text: str | bytes, source: str, model_path: Sequence[str | Path] = (),
                        start: Pose2D | None = None, warn: Warn | None = None) -> World:
-    """Read the SDF world ``text`` (see :func:`load_gazebo_world`)."""
-    warn = warn or _print_warning
+    """Read the SDF world ``text`` (see :func:`load_gazebo_world`); bytes are decoded as
+    the XML declaration says."""
+    warn = warn or print_warning
     dirs = [Path(p) for p in model_path]
     dirs += [Path(p) for p in os.environ.get("GAZEBO_MODEL_PATH", "").split(os.pathsep) if p]
     reader = _Reader(source, dirs, warn)
@@ -277,6 +311,10 @@ def _parse_world(reader: _Reader, text: str, source: str, start: Pose2D | None,
             robots.append((name, Pose2D(float(pose.t[0]), float(pose.t[1]), pose.yaw), model))
             continue
         obstacles += _model_obstacles(reader, model, model_source, pose, scale, name)
+        if len(obstacles) > MAX_OBSTACLES:  # stop reading: the rest is not needed
+            raise InputError(f"{source}: obstacles: more than the {MAX_OBSTACLES} a world "
+                             f"may have (at the model of line {model.line})")
+    check_obstacle_count(len(obstacles), source)
     if not obstacles:  # a world file lists at least one, so `arena import` could not write it
         raise reader.fail(world_el, "no obstacles: no <collision> box, cylinder, sphere or "
                                     "readable mesh outside the robot")
@@ -299,17 +337,14 @@ def _parse_world(reader: _Reader, text: str, source: str, start: Pose2D | None,
             name, _, model_el = robots[0]
             raise reader.fail(model_el, f"robot {short_repr(name)}: start.{key}: {problem}")
         raise InputError(f"{source}: start.{key} (given): {problem}")
-    check_start_clear(the_start, tuple(obstacles), source)
+    what = {"robot": "start", "given": "start (given)", "default": "start (default)"}
+    the_start = clear_start(the_start, tuple(obstacles), source, warn, what[start_from])
     name = world_el.attrib.get("name", "")
     if name in ("", "default"):  # what Gazebo calls every world: the file says more
         name = Path(source).stem
     return World(tuple(obstacles), the_start, name=name,
                  source=source, meta={"format": "gazebo", "sdf_version": version,
                                       "start_from": start_from})
-
-
-def _print_warning(message: str) -> None:
-    print(f"turtlescout: warning: {message}", file=sys.stderr)
 
 
 def _read_state(reader: _Reader, world_el: Element) -> dict[str, _State]:
@@ -357,8 +392,7 @@ def _include(reader: _Reader, el: Element, source: str
         raise reader.fail(uri_el, f"{uri} not found in the model path ({where}; give "
                                   f"folders with --model-path DIR[:DIR])", source)
     sdf_file = _model_sdf_file(reader, model_dir)
-    text = sdf_file.read_text(encoding="utf-8")
-    model_root = parse_xml(text, str(sdf_file))
+    model_root = parse_xml(read_input_file(sdf_file, what="model file"), str(sdf_file))
     model = model_root.find("model") if model_root.tag == "sdf" else None
     if model is None:
         raise InputError(f"{sdf_file}: line {model_root.line}: <{model_root.tag}>: "
@@ -390,7 +424,7 @@ def _model_sdf_file(reader: _Reader, model_dir: Path) -> Path:
     """The SDF file ``model.config`` names in ``model_dir`` (else ``model.sdf``)."""
     config = model_dir / "model.config"
     if config.is_file():
-        root = parse_xml(config.read_text(encoding="utf-8"), str(config))
+        root = parse_xml(read_input_file(config, what="model file"), str(config))
         sdfs = root.findall("sdf")
         if sdfs:  # the newest version this reader knows, else the last listed
             known = [s for s in sdfs if s.attrib.get("version") in SDF_VERSIONS] or sdfs
@@ -573,7 +607,7 @@ def _mesh_bounds(reader: _Reader, uri: str, source: str) -> tuple[np.ndarray, np
         return None
     try:
         points = _mesh_points(path)
-    except (OSError, ValueError, UnicodeDecodeError, InputError):
+    except (OSError, ValueError, UnicodeError, InputError, RecursionError, MemoryError):
         return None
     if points is None or len(points) == 0 or not np.all(np.isfinite(points)):
         return None
@@ -582,7 +616,9 @@ def _mesh_bounds(reader: _Reader, uri: str, source: str) -> tuple[np.ndarray, np
 
 def _mesh_points(path: Path) -> np.ndarray | None:
     suffix = path.suffix.lower()
-    data = path.read_bytes()
+    if suffix not in (".stl", ".obj", ".dae"):
+        return None
+    data = read_input_file(path, what="mesh", limit=MAX_MESH_BYTES)
     if suffix == ".stl":
         if data[:5].lower() == b"solid" and b"facet" in data[:1000]:
             rows = [line.split()[1:4] for line in data.decode().splitlines()
@@ -598,7 +634,7 @@ def _mesh_points(path: Path) -> np.ndarray | None:
         rows = [line.split()[1:4] for line in data.decode().splitlines() if line.startswith("v ")]
         return np.array(rows, dtype=float).reshape(-1, 3)
     if suffix == ".dae":
-        root = parse_xml(data.decode(), str(path))
+        root = parse_xml(data, str(path))
         arrays = [el for el in _walk(root) if el.tag == "float_array"
                   and "position" in el.attrib.get("id", "").lower()]
         if not arrays:
@@ -609,6 +645,9 @@ def _mesh_points(path: Path) -> np.ndarray | None:
 
 
 def _walk(el: Element) -> Iterator[Element]:
-    yield el
-    for c in el.children:
-        yield from _walk(c)
+    """Every element under ``el`` (itself first), in document order, however deep."""
+    todo = [el]
+    while todo:
+        el = todo.pop()
+        yield el
+        todo.extend(reversed(el.children))

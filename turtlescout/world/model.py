@@ -5,8 +5,13 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
+from turtlescout.errors import input_error
 from turtlescout.geometry import Pose2D
 from turtlescout.turtlebot2 import SCAN_HEIGHT
+
+# The most obstacles a world may have: loading and scoring cost grows with them, and
+# real arenas have tens (see turtlescout.world.files).
+MAX_OBSTACLES = 2000
 
 
 @dataclass(frozen=True)
@@ -46,6 +51,12 @@ class World:
     name: str = ""
     source: str = ""
     meta: dict = field(default_factory=dict, compare=False, hash=False)
+
+    def __post_init__(self) -> None:
+        if len(self.obstacles) > MAX_OBSTACLES:
+            raise input_error(self.source or "world", "obstacles",
+                              f"{len(self.obstacles)} obstacles, more than the "
+                              f"{MAX_OBSTACLES} a world may have")
 
     def bounds(self, margin: float = 0.0) -> tuple[float, float, float, float]:
         """Axis-aligned bounds ``(xmin, ymin, xmax, ymax)`` of all obstacles."""

@@ -8,9 +8,20 @@ import numpy as np
 from scipy import ndimage
 
 from turtlescout.world.model import Obstacle, World
-from turtlescout.world.shapes import min_signed_distance, touched_cells
+from turtlescout.world.shapes import half_extents, signed_distance, touch_mask, touch_window
 
 EIGHT_CONNECTED = np.ones((3, 3), dtype=bool)
+# The signed distance field is exact within this distance (m) of an obstacle's
+# footprint, inside or out; every use compares it with a threshold well under it.
+SDF_RANGE = 1.0
+# An obstacle whose window covers more cells than this is processed in square tiles
+# of _TILE cells a side, and only the tiles near its boundary cell by cell, so a few
+# large obstacles cost what their outline costs, not their area.
+_TILE = 16
+_TILED_CELLS = 128 * 128
+# Slack (m) of the tile bounds against rounding, far above it and far below a cell.
+_TILE_SLACK = 1e-6
+_ABOVE_RANGE = float(np.nextafter(SDF_RANGE, np.inf))
 
 
 @dataclass
@@ -30,7 +41,8 @@ class TruthRaster:
     ----------
     sdf_all, sdf_visible : numpy.ndarray
         Signed distance (m) from each cell centre to the nearest obstacle of any
-        height / taller than the scan plane (``inf`` if there is none).
+        height / taller than the scan plane (``inf`` if there is none); see
+        :func:`distance_field` for its precision away from the obstacles.
     blocked_all, blocked_visible : numpy.ndarray
         Boolean masks of the cells touched by any obstacle / by an obstacle taller
         than the scan plane.
@@ -53,14 +65,11 @@ class TruthRaster:
         y0 = np.floor(ymin / resolution) * resolution
         nx = int(np.ceil((xmax - x0) / resolution))
         ny = int(np.ceil((ymax - y0) / resolution))
-        xs = x0 + (np.arange(nx) + 0.5) * resolution
-        ys = y0 + (np.arange(ny) + 0.5) * resolution
-        gx, gy = np.meshgrid(xs, ys)
         visible = [ob for ob in world.obstacles if ob.visible]
-        sdf_all = min_signed_distance(world.obstacles, gx, gy)
-        sdf_visible = min_signed_distance(visible, gx, gy)
         blocked_all = obstacle_cells(world.obstacles, x0, y0, resolution, (ny, nx))
         blocked_visible = obstacle_cells(visible, x0, y0, resolution, (ny, nx))
+        sdf_all = distance_field(world.obstacles, x0, y0, resolution, blocked_all)
+        sdf_visible = distance_field(visible, x0, y0, resolution, blocked_visible)
         return cls(
             world,
             resolution,
@@ -153,10 +162,107 @@ def obstacle_cells(
 ) -> np.ndarray:
     """Boolean mask of the grid cells touched by any of ``obstacles``.
 
-    See :func:`~turtlescout.world.shapes.touched_cells` for the grid convention.
+    See :func:`~turtlescout.world.shapes.touched_cells` for the grid convention and
+    the test, which this applies to the same cells with the same result. The work
+    is linear in the obstacles: each costs its window of cells, and a large one only
+    the tiles along its outline (the others are wholly inside or wholly clear of it).
     """
     mask = np.zeros(shape, dtype=bool)
+    h_diag = 0.5 * resolution * np.sqrt(2.0)  # a cell's centre to its corners
     for ob in obstacles:
-        rows, cols, touched = touched_cells(ob, x0, y0, resolution, shape)
-        mask[rows, cols] |= touched
+        rows, cols = touch_window(ob, x0, y0, resolution, shape)
+        # Deep: every cell centre is inside the footprint; left out: no cell square
+        # reaches it.
+        for r, c, deep in _tile_runs(ob, x0, y0, resolution, rows, cols, 0.0, h_diag):
+            if deep:
+                mask[r, c] = True
+            else:
+                mask[r, c] |= touch_mask(ob, x0, y0, resolution, r, c)
     return mask
+
+
+def distance_field(
+    obstacles: tuple[Obstacle, ...] | list[Obstacle],
+    x0: float,
+    y0: float,
+    resolution: float,
+    blocked: np.ndarray,
+) -> np.ndarray:
+    """Signed distance (m) from every cell centre to the nearest of ``obstacles``.
+
+    ``blocked`` is :func:`obstacle_cells` of the same obstacles on the same grid. The
+    value is exact (as :func:`~turtlescout.world.shapes.min_signed_distance` gives
+    it) wherever it lies within :data:`SDF_RANGE` of 0. A cell farther than that from
+    every obstacle holds a lower bound of its distance, more than ``SDF_RANGE`` and
+    at most one cell diagonal under it (from the distance transform of ``blocked``);
+    a cell deeper than ``SDF_RANGE`` inside a large obstacle may hold
+    ``-SDF_RANGE``. With no obstacles every cell is ``inf``.
+
+    Each obstacle costs only the cells within ``SDF_RANGE`` of its bounding box, and
+    a large one only those near its outline, so the work is linear in the obstacles
+    instead of obstacles x cells.
+    """
+    ny, nx = blocked.shape
+    sdf = np.full((ny, nx), np.inf)
+    if not len(obstacles):
+        return sdf
+    xs = x0 + (np.arange(nx) + 0.5) * resolution
+    ys = y0 + (np.arange(ny) + 0.5) * resolution
+    for ob in obstacles:
+        ex, ey = half_extents(ob)
+        j0 = max(int(np.floor((ob.x - ex - SDF_RANGE - x0) / resolution)) - 1, 0)
+        j1 = min(int(np.floor((ob.x + ex + SDF_RANGE - x0) / resolution)) + 2, nx)
+        i0 = max(int(np.floor((ob.y - ey - SDF_RANGE - y0) / resolution)) - 1, 0)
+        i1 = min(int(np.floor((ob.y + ey + SDF_RANGE - y0) / resolution)) + 2, ny)
+        rows, cols = slice(i0, max(i0, i1)), slice(j0, max(j0, j1))
+        for r, c, deep in _tile_runs(ob, x0, y0, resolution, rows, cols, -SDF_RANGE,
+                                     SDF_RANGE):
+            view = sdf[r, c]
+            if deep:
+                np.minimum(view, -SDF_RANGE, out=view)
+            else:
+                np.minimum(view, signed_distance(ob, xs[c][None, :], ys[r][:, None]), out=view)
+    # A cell within SDF_RANGE of its nearest obstacle has its exact distance now; the
+    # others hold inf or the distance to another obstacle. They are in no blocked
+    # cell; the nearest obstacle point and the nearest blocked cell's centre are
+    # within half a cell diagonal of each other's distance, either way.
+    far = sdf > SDF_RANGE
+    if far.any():
+        edt = ndimage.distance_transform_edt(~blocked)[far] * resolution
+        sdf[far] = np.maximum(edt - 0.5 * np.sqrt(2.0) * resolution, _ABOVE_RANGE)
+    return sdf
+
+
+def _tile_runs(ob: Obstacle, x0: float, y0: float, resolution: float, rows: slice,
+               cols: slice, inside: float, outside: float):
+    """The parts of the window ``rows`` x ``cols`` that need work, as ``(rows, cols,
+    deep)``.
+
+    A small window is one part (``deep`` False). A large one is cut into square
+    tiles, with bounds on the signed distance of their cell centres to ``ob`` (the
+    distance is 1-Lipschitz): tiles whose every distance is over ``outside`` are left
+    out, and those whose every distance is under ``inside`` come with ``deep`` True;
+    runs of neighbouring tiles of one kind along a row of tiles come as one part.
+    """
+    n_rows, n_cols = rows.stop - rows.start, cols.stop - cols.start
+    if n_rows * n_cols <= _TILED_CELLS:
+        yield rows, cols, False
+        return
+    r0 = np.arange(rows.start, rows.stop, _TILE)
+    c0 = np.arange(cols.start, cols.stop, _TILE)
+    r1 = np.minimum(r0 + _TILE, rows.stop)
+    c1 = np.minimum(c0 + _TILE, cols.stop)
+    # The middle of each tile's cell centres, and the farthest centre from it.
+    my = y0 + 0.5 * (r0 + r1) * resolution
+    mx = x0 + 0.5 * (c0 + c1) * resolution
+    d = signed_distance(ob, mx[None, :], my[:, None])
+    reach = 0.5 * resolution * np.hypot((r1 - r0 - 1)[:, None], (c1 - c0 - 1)[None, :])
+    kind = np.where(d + reach + _TILE_SLACK < inside, 1,
+                    np.where(d - reach - _TILE_SLACK > outside, 0, 2))  # deep, clear, edge
+    for a in range(r0.size):
+        k = kind[a]
+        cuts = np.flatnonzero(np.diff(k)) + 1
+        for start, stop in zip(np.r_[0, cuts], np.r_[cuts, k.size], strict=True):
+            if k[start]:
+                yield (slice(int(r0[a]), int(r1[a])), slice(int(c0[start]), int(c1[stop - 1])),
+                       bool(k[start] == 1))

@@ -69,32 +69,51 @@ def touched_cells(
     mask : numpy.ndarray
         Boolean array of the window's shape: the cells touched.
     """
-    ny, nx = shape
-    h = 0.5 * resolution
-    eps = TOUCH_TOLERANCE
+    rows, cols = touch_window(ob, x0, y0, resolution, shape)
+    return rows, cols, touch_mask(ob, x0, y0, resolution, rows, cols)
+
+
+def half_extents(ob: Obstacle) -> tuple[float, float]:
+    """Half the width and height of an obstacle's axis-aligned bounding box."""
     if ob.shape == "cylinder":
-        ex = ey = ob.radius
-    else:
-        c, s = abs(np.cos(ob.yaw)), abs(np.sin(ob.yaw))
-        ex = 0.5 * (ob.size_x * c + ob.size_y * s)
-        ey = 0.5 * (ob.size_x * s + ob.size_y * c)
-    # Window of cells that may touch the bounding box (one spare cell each side).
+        return ob.radius, ob.radius
+    c, s = abs(np.cos(ob.yaw)), abs(np.sin(ob.yaw))
+    return 0.5 * (ob.size_x * c + ob.size_y * s), 0.5 * (ob.size_x * s + ob.size_y * c)
+
+
+def touch_window(
+    ob: Obstacle, x0: float, y0: float, resolution: float, shape: tuple[int, int]
+) -> tuple[slice, slice]:
+    """The grid window of :func:`touched_cells`: the footprint's bounding box plus one
+    spare cell each side, clipped to the grid (possibly empty)."""
+    ny, nx = shape
+    ex, ey = half_extents(ob)
     j0 = max(int(np.floor((ob.x - ex - x0) / resolution)) - 1, 0)
     j1 = min(int(np.floor((ob.x + ex - x0) / resolution)) + 2, nx)
     i0 = max(int(np.floor((ob.y - ey - y0) / resolution)) - 1, 0)
     i1 = min(int(np.floor((ob.y + ey - y0) / resolution)) + 2, ny)
-    rows, cols = slice(i0, max(i0, i1)), slice(j0, max(j0, j1))
+    return slice(i0, max(i0, i1)), slice(j0, max(j0, j1))
+
+
+def touch_mask(
+    ob: Obstacle, x0: float, y0: float, resolution: float, rows: slice, cols: slice
+) -> np.ndarray:
+    """The touch test of :func:`touched_cells` on the cells ``rows`` x ``cols`` of the
+    grid (any window: the result of a cell does not depend on the window)."""
+    h = 0.5 * resolution
+    eps = TOUCH_TOLERANCE
+    ex, ey = half_extents(ob)
     # Cell centres relative to the obstacle centre.
     dx = (x0 + (np.arange(cols.start, cols.stop) + 0.5) * resolution - ob.x)[None, :]
     dy = (y0 + (np.arange(rows.start, rows.stop) + 0.5) * resolution - ob.y)[:, None]
     if ob.shape == "cylinder":
         qx = np.maximum(np.abs(dx) - h, 0.0)
         qy = np.maximum(np.abs(dy) - h, 0.0)
-        return rows, cols, qx * qx + qy * qy <= (ob.radius + eps) ** 2
+        return qx * qx + qy * qy <= (ob.radius + eps) ** 2
     c, s = np.cos(ob.yaw), np.sin(ob.yaw)
     # Half-width of a cell square projected on the box's axes.
     hc = h * (abs(c) + abs(s))
     mask = (np.abs(dx) <= ex + h + eps) & (np.abs(dy) <= ey + h + eps)
     mask &= np.abs(c * dx + s * dy) <= 0.5 * ob.size_x + hc + eps
     mask &= np.abs(-s * dx + c * dy) <= 0.5 * ob.size_y + hc + eps
-    return rows, cols, mask
+    return mask

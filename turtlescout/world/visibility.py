@@ -94,6 +94,15 @@ def explorable_mask(
     cx, cy = cx_all.ravel()[cand], cy_all.ravel()[cand]
     seen = np.zeros(cand.size, dtype=bool)
 
+    # A beam reaches no farther than scan_range, so a position sees only candidates
+    # in its own square tile of that side and the eight around it: each position is
+    # tested against those alone, and a large arena costs in proportion to its area,
+    # not to its area squared.
+    tile = max(float(scan_range), raster.resolution)
+    by_tile, tile_starts, tile_keys = _bucket(cx, cy, raster.x0, raster.y0, tile)
+    p_ti = np.floor((py - raster.y0) / tile).astype(np.intp)
+    p_tj = np.floor((px - raster.x0) / tile).astype(np.intp)
+
     # Visit positions in a fixed random order so early ones are spread over the arena
     # and most cells drop out of the candidate set quickly.
     order = np.random.default_rng(0).permutation(px.size)
@@ -102,25 +111,65 @@ def explorable_mask(
             break
         pos = order[c0 : c0 + _CAST_CHUNK]
         hits = cast_rays(raster, px[pos], py[pos], angles, scan_range)  # (positions, rays)
-        s0 = 0
-        while s0 < pos.size:
-            todo = np.flatnonzero(~seen)
-            if todo.size == 0:
-                break
-            n = max(1, _TEST_BUDGET // todo.size)
-            sub = slice(s0, s0 + n)
-            s0 += n
-            dx = cx[todo][None, :] - px[pos[sub]][:, None]
-            dy = cy[todo][None, :] - py[pos[sub]][:, None]
-            k0 = np.floor(np.arctan2(dy, dx) / dtheta).astype(np.intp) % n_rays
-            h = hits[sub]
-            rows = np.arange(h.shape[0])[:, None]
-            reach = np.minimum(h[rows, k0], h[rows, (k0 + 1) % n_rays])
-            seen[todo[(np.hypot(dx, dy) < reach).any(axis=0)]] = True
+        groups = np.unique(np.stack([p_ti[pos], p_tj[pos]], axis=1), axis=0,
+                           return_inverse=True)[1].ravel()
+        for g in range(int(groups.max()) + 1):
+            members = np.flatnonzero(groups == g)
+            ti, tj = int(p_ti[pos[members[0]]]), int(p_tj[pos[members[0]]])
+            near = _near(by_tile, tile_starts, tile_keys, ti, tj)
+            _test(near, members, pos, hits, px, py, cx, cy, seen, dtheta, n_rays)
 
     mask = np.zeros(raster.shape, dtype=bool)
     mask.ravel()[cand[seen]] = True
     return mask
+
+
+def _bucket(cx: np.ndarray, cy: np.ndarray, x0: float, y0: float, tile: float):
+    """Candidates sorted by their square tile of side ``tile``: (indices, start of each
+    tile's run in them, tile keys of the runs)."""
+    ti = np.floor((cy - y0) / tile).astype(np.int64)
+    tj = np.floor((cx - x0) / tile).astype(np.int64)
+    key = ti * _TILE_KEY + tj
+    by_tile = np.argsort(key, kind="stable")
+    keys, starts = np.unique(key[by_tile], return_index=True)
+    return by_tile, np.r_[starts, by_tile.size], keys
+
+
+_TILE_KEY = 1 << 20  # tiles per row in a key, far more than any raster has
+
+
+def _near(by_tile: np.ndarray, starts: np.ndarray, keys: np.ndarray, ti: int, tj: int
+          ) -> np.ndarray:
+    """Indices of the candidates in tile ``(ti, tj)`` and the eight around it."""
+    parts = []
+    for di in (-1, 0, 1):
+        lo = np.searchsorted(keys, (ti + di) * _TILE_KEY + tj - 1)
+        hi = np.searchsorted(keys, (ti + di) * _TILE_KEY + tj + 1, side="right")
+        if hi > lo:
+            parts.append(by_tile[starts[lo]:starts[hi]])
+    return np.concatenate(parts) if parts else np.empty(0, dtype=np.intp)
+
+
+def _test(near: np.ndarray, members: np.ndarray, pos: np.ndarray, hits: np.ndarray,
+          px: np.ndarray, py: np.ndarray, cx: np.ndarray, cy: np.ndarray, seen: np.ndarray,
+          dtheta: float, n_rays: int) -> None:
+    """Mark in ``seen`` the candidates ``near`` that the positions ``pos[members]``
+    see (``hits`` their rays' ranges), in blocks of at most _TEST_BUDGET pairs."""
+    s0 = 0
+    while s0 < members.size:
+        todo = near[~seen[near]]
+        if todo.size == 0:
+            return
+        n = max(1, _TEST_BUDGET // todo.size)
+        sub = members[s0 : s0 + n]
+        s0 += n
+        dx = cx[todo][None, :] - px[pos[sub]][:, None]
+        dy = cy[todo][None, :] - py[pos[sub]][:, None]
+        k0 = np.floor(np.arctan2(dy, dx) / dtheta).astype(np.intp) % n_rays
+        h = hits[sub]
+        rows = np.arange(h.shape[0])[:, None]
+        reach = np.minimum(h[rows, k0], h[rows, (k0 + 1) % n_rays])
+        seen[todo[(np.hypot(dx, dy) < reach).any(axis=0)]] = True
 
 
 def explorable_area_m2(mask: np.ndarray, resolution: float) -> float:
