@@ -148,7 +148,6 @@ def play(
     _check_play_arguments(out, observers, progress)
     check_sandbox(sandbox)
     the_mapper = make_mapper(mapper, seed=seed, sandbox=sandbox)
-    the_controller = None
     try:
         if out is not None:
             from turtlescout.outputs.run_files import check_out_dir
