@@ -520,3 +520,14 @@ def test_a_run_folder_still_to_come_is_hidden_by_the_folder_it_will_be_in(tmp_pa
     assert _to_hide([world, tmp_path / "runs" / "20260101-000000"], needs) == [
         world, tmp_path / "runs"]
     assert _to_hide([tmp_path / "new" / "run"], needs) == []  # its folder is the node's
+
+
+def test_a_nodes_virtual_environment_is_in_its_view(tmp_path):
+    from turtlescout.ros.sim_node import node_paths
+
+    venv = tmp_path / "venv"
+    (venv / "bin").mkdir(parents=True)
+    (venv / "pyvenv.cfg").write_text("home = /usr/bin\n")
+    (venv / "bin" / "python").write_text("")
+    paths = node_paths([str(venv / "bin" / "python"), "node.py"], {"PATH": "/usr/bin"})
+    assert venv in paths  # its site-packages: a venv under /tmp is hidden otherwise

@@ -75,8 +75,11 @@ def node_paths(command: Sequence[str], env: dict[str, str]) -> list[Path]:
     """What a node may need to read besides the host's system: its executable, the files
     its command names, the folders of its path variables and the working folder
     (bound anew when the sandbox would hide them, as it does ``/tmp``)."""
-    found = [shutil.which(command[0], path=env.get("PATH")) or command[0], *command[1:],
-             os.getcwd()]
+    executable = shutil.which(command[0], path=env.get("PATH")) or command[0]
+    found = [executable, *command[1:], os.getcwd(), env.get("VIRTUAL_ENV", "")]
+    venv = Path(executable).absolute().parent.parent  # a venv's python: its packages too
+    if (venv / "pyvenv.cfg").is_file():
+        found.append(str(venv))
     found += [p for name in PATH_VARIABLES for p in env.get(name, "").split(os.pathsep)]
     return [Path(p).absolute() for p in dict.fromkeys(found) if p and os.path.exists(p)]
 
