@@ -102,22 +102,11 @@ class IsolatedController:
         self.explored_at_s: float | None = None
         self.sandboxed = check_sandbox(sandbox)
         ours, theirs = socket.socketpair()
-        # A plain child process (not multiprocessing's): bench workers are daemons, and
-        # daemons may not have children. It gets this process's import path.
         argv = [sys.executable, "-c", "from turtlescout.robot.controllers.isolated import "
                 "main; main()", str(theirs.fileno()), target]
         try:
-            if self.sandboxed:
-                modules = module_paths(target)
-                self._process = spawn(argv, mode=sandbox, pass_fds=[theirs.fileno()],
-                                      env=_sandbox_env(modules), read_only=modules,
-                                      limits=limits, stdout=STDERR_FD)
-            else:
-                env = dict(os.environ, PYTHONPATH=os.pathsep.join(
-                    [p for p in sys.path if p] + [os.environ.get("PYTHONPATH", "")]))
-                env.update(CHILD_MALLOC)
-                self._process = spawn(argv, mode="off", pass_fds=[theirs.fileno()], env=env,
-                                      stdout=STDERR_FD)
+            self._process = spawn_user_child(argv, target, theirs.fileno(),
+                                             sandbox if self.sandboxed else "off", limits)
         except BaseException:
             ours.close()
             raise
@@ -243,6 +232,25 @@ def module_paths(target: str) -> list[Path]:
     if spec.origin and os.path.isfile(spec.origin):
         return [Path(spec.origin)]
     return []
+
+
+def spawn_user_child(argv: list[str], target: str, fd: int, mode: str,
+                     limits: Limits | None = None) -> subprocess.Popen:
+    """Start ``argv``, the child of a user's ``module:Class`` (a controller or a mapper),
+    with the socket ``fd``: in the sandbox, seeing its own module read-only, unless
+    ``mode`` is ``off`` (then a plain child with this process's import path). Its
+    prints go to the contest's stderr, never its stdout.
+    """
+    if mode != "off":
+        modules = module_paths(target)
+        return spawn(argv, mode=mode, pass_fds=[fd], env=_sandbox_env(modules),
+                     read_only=modules, limits=limits, stdout=STDERR_FD)
+    # A plain child process (not multiprocessing's): bench workers are daemons, and
+    # daemons may not have children.
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(
+        [p for p in sys.path if p] + [os.environ.get("PYTHONPATH", "")]))
+    env.update(CHILD_MALLOC)
+    return spawn(argv, mode="off", pass_fds=[fd], env=env, stdout=STDERR_FD)
 
 
 def _sandbox_env(modules: list[Path]) -> dict[str, str]:

@@ -53,8 +53,8 @@ from turtlescout.errors import InputError
 from turtlescout.geometry import Pose2D
 from turtlescout.msgs import BumperStates, LaserScan, Observation, OccupancyGrid, Odometry
 from turtlescout.robot.controllers import wire
-from turtlescout.robot.controllers.isolated import CHILD_MALLOC, _sandbox_env, module_paths
-from turtlescout.sandbox import Limits, check_sandbox, is_contained, limit_hit, spawn, stop
+from turtlescout.robot.controllers.isolated import spawn_user_child
+from turtlescout.sandbox import Limits, check_sandbox, is_contained, limit_hit, stop
 
 CALL_TIMEOUT_S = 30.0  # wall seconds for one update() (with grid() and pose()) or trajectory()
 # Once per run, calls may take this much longer in all: a JIT compiling the code the
@@ -399,16 +399,7 @@ def _launch(target: str, seed: int, theirs: socket.socket, sandbox: str,
     ``sandbox`` is ``off``."""
     argv = [sys.executable, "-c", "from turtlescout.robot.mapping.isolated import main; main()",
             str(theirs.fileno()), target, str(int(seed))]
-    if sandbox != "off":  # it sees its own module, read-only, and the Python environment
-        modules = module_paths(target)
-        return spawn(argv, mode=sandbox, pass_fds=[theirs.fileno()],
-                     env=_sandbox_env(modules), read_only=modules, limits=limits)
-    # A plain child process (not multiprocessing's): bench workers are daemons, and
-    # daemons may not have children. It gets this process's import path.
-    env = dict(os.environ, PYTHONPATH=os.pathsep.join(
-        [p for p in sys.path if p] + [os.environ.get("PYTHONPATH", "")]))
-    env.update(CHILD_MALLOC)
-    return spawn(argv, mode="off", pass_fds=[theirs.fileno()], env=env)
+    return spawn_user_child(argv, target, theirs.fileno(), sandbox, limits)
 
 
 def _end(process: subprocess.Popen) -> int | None:
