@@ -18,6 +18,7 @@ from pathlib import Path
 
 import pytest
 
+import turtlescout
 from turtlescout import sandbox
 from turtlescout.errors import InputError
 from turtlescout.robot.controllers.isolated import IsolatedController, module_paths
@@ -375,7 +376,14 @@ def test_4_site_packages_and_the_package_are_read_only(hostile):
     result = play_it(controller)
     assert result.status.value == "completed", result.error
     assert controller.status.startswith("contained: ")
-    assert controller.status.count("Read-only file system") == len(site.getsitepackages()) + 1
+    folders = [*site.getsitepackages(), str(Path(turtlescout.__file__).parent)]
+    denied = dict(entry.rsplit(": ", 1)
+                  for entry in controller.status.removeprefix("contained: ").split("; "))
+    assert list(denied) == folders  # every write was tried, and every one failed
+    for folder in folders:
+        if Path(folder).is_dir():  # a folder that exists here is seen, read-only
+            assert denied[folder] == "Read-only file system", folder
+    assert denied[folders[-1]] == "Read-only file system"
     assert not any(Path(d, "zz_turtlescout_hostile.pth").exists()
                    for d in site.getsitepackages())
 
