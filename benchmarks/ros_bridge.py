@@ -194,11 +194,13 @@ def play_node(args) -> dict:
             self.reset_s = self.joined_at - t0
 
     world = generate_arena(args.arena_seed)
-    graph = connect(args.ros, "turtlescout_sim", use_sim_time=True)
-    node = None
+    node = graph = None
     try:
         launched = time.perf_counter()
-        node = NodeProcess([sys.executable, os.path.abspath(__file__), "--node", args.ros])
+        # In the sandbox the node has a graph of its own; plainly it joins the host's.
+        node = NodeProcess([sys.executable, os.path.abspath(__file__), "--node", args.ros],
+                           ros=args.ros)
+        graph = node.graph or connect(args.ros, "turtlescout_sim", use_sim_time=True)
         controller = TimedController(graph, TOPICS[args.ros], lockstep=True, node=node,
                                      wait_for_node_s=NODE_WAIT_S)
         result = play(world, controller, MAPPER, time_limit_s=args.time_limit,
@@ -206,7 +208,8 @@ def play_node(args) -> dict:
     finally:
         if node is not None:
             node.stop()
-        graph.close()
+        if graph is not None:
+            graph.close()
     out = contest_result(result, startup_s=controller.joined_at - launched,
                          reset_s=controller.reset_s)
     out["latencies_s"] = controller.latencies_s

@@ -122,6 +122,19 @@ def interrupted():
 
 
 @pytest.fixture
+def contained():
+    """Skip (or fail, under TURTLESCOUT_REQUIRE_SANDBOX=1) where no sandbox can be made."""
+    from turtlescout.sandbox import bwrap
+
+    reason = bwrap.unusable_reason()
+    if reason is not None:
+        if os.environ.get("TURTLESCOUT_REQUIRE_SANDBOX") == "1":
+            pytest.fail(f"no sandbox here: {reason} (TURTLESCOUT_REQUIRE_SANDBOX=1)",
+                        pytrace=False)
+        pytest.skip(f"no sandbox here: {reason}")
+
+
+@pytest.fixture
 def outputs():
     """``outputs(folder)``: every output of a run folder exists and parses; its metrics."""
     return outputs_parse

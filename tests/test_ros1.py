@@ -4,6 +4,7 @@ and a team's node (rospy, or C++ built with catkin) or ``ros drive`` in another.
 import json
 import os
 import signal
+import socket
 import subprocess
 import sys
 import time
@@ -39,13 +40,54 @@ def test_rospy_node_drives_the_sim_and_feels_the_bumper(ros, brick_world, tmp_pa
                "--out", out, "--quiet", "--", sys.executable, ROSPY_NODE,
                "_duration:=70", "_speed:=0.3")
     assert done.returncode == 0, done.stderr
-    assert "BUMPER 1 1" in done.stdout  # the centre bumper's press reached the node
+    assert "BUMPER 1 1" in done.stderr  # the bumper reached the node (its prints: stderr)
     m = outputs(out)
     assert m["status"] == "completed" and m["sim_time_s"] == pytest.approx(60, abs=0.2)
     assert m["path_length_m"] > 1.0  # the referee saw the node's motion
     assert m["invisible_bumps"] >= 1
     assert m["max_speed_mps"] > 0.26  # 0.3 m/s as written: no governor unless asked
     assert m["controller"].startswith("ros1 node")
+
+
+SHOW_HOST = """import socket, sys
+try:
+    socket.create_connection(("127.0.0.1", int(sys.argv[1])), 5)
+    print("HOST reached", file=sys.stderr)
+except OSError as exc:
+    print("HOST", exc.strerror, file=sys.stderr)
+"""
+
+
+def test_sandboxed_nodes_have_graphs_of_their_own(rospy_available, contained, brick_world,
+                                                  tmp_path):
+    # No master on the host, and two contests at once: each node's master is its own,
+    # at the same port inside its own network, and it reaches nothing of the host's.
+    env = {**os.environ, "ROS_MASTER_URI": "http://127.0.0.1:9"}
+    with socket.socket() as host:
+        host.bind(("127.0.0.1", 0))
+        host.listen()
+        port = host.getsockname()[1]
+        runs = {}
+        for speed in (0.3, 0.12):
+            out = tmp_path / f"run-{speed}"
+            node = ["/bin/sh", "-c", f'{sys.executable} -c "$0" {port} && exec "$@"',
+                    SHOW_HOST, sys.executable, ROSPY_NODE, "_duration:=40", f"_speed:={speed}"]
+            runs[out] = subprocess.Popen(
+                [sys.executable, "-m", "turtlescout.cli", "ros", "sim", "--world", brick_world,
+                 "--time-limit", "30", "--rate", "max", "--out", out, "--quiet",
+                 "--sandbox", "require", "--", *node],
+                env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        done = {out: (proc.wait(240), proc.communicate()[1]) for out, proc in runs.items()}
+        host.setblocking(False)
+        with pytest.raises(BlockingIOError):
+            host.accept()  # nobody came
+    for out, (code, err) in done.items():
+        assert code == 0, err
+        assert "HOST Connection refused" in err
+        m = _metrics(out)
+        assert m["status"] == "completed" and m["path_length_m"] > 1.0
+    fast, slow = (_metrics(out)["max_speed_mps"] for out in done)
+    assert fast > 0.26 and 0.1 < slow < 0.14  # each robot moved at its own node's speed
 
 
 def test_catkin_built_cpp_node_drives_the_sim(ros, contest_node, brick_world, tmp_path,
@@ -56,7 +98,7 @@ def test_catkin_built_cpp_node_drives_the_sim(ros, contest_node, brick_world, tm
                "--out", out, "--quiet", "--", built.executable, "_duration:=70",
                env={**ros.env, **built.env})
     assert done.returncode == 0, done.stderr
-    assert "BUMPER 1 1" in done.stdout and "SCAN 50" in done.stdout
+    assert "BUMPER 1 1" in done.stderr and "SCAN 50" in done.stderr
     m = outputs(out)
     assert m["status"] == "completed" and m["sim_time_s"] == pytest.approx(60, abs=0.2)
     assert m["path_length_m"] > 1.0 and m["invisible_bumps"] >= 1
@@ -190,7 +232,7 @@ def test_node_built_on_a_kobuki_msgs_underlay_runs_with_rosrun(ros, underlay_nod
                "--out", out, "--quiet", "--", "rosrun", "contest_node", "contest_node",
                "_duration:=40", env={**ros.env, **built.env})
     assert done.returncode == 0, done.stderr
-    assert "BUMPER 1 1" in done.stdout, done.stdout + done.stderr
+    assert "BUMPER 1 1" in done.stderr, done.stdout + done.stderr
     m = outputs(out)
     assert m["status"] == "completed" and m["sim_time_s"] == pytest.approx(30, abs=0.2)
     assert m["path_length_m"] > 0.5

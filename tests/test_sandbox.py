@@ -30,16 +30,6 @@ GRANDCHILD = "ts-hostile-gc"  # hostile.GRANDCHILD_NAME
 
 
 @pytest.fixture
-def contained():
-    """Skip (or fail, under TURTLESCOUT_REQUIRE_SANDBOX=1) where no sandbox can be made."""
-    reason = sandbox.bwrap.unusable_reason()
-    if reason is not None:
-        if os.environ.get(REQUIRE_VAR) == "1":
-            pytest.fail(f"no sandbox here: {reason} ({REQUIRE_VAR}=1)", pytrace=False)
-        pytest.skip(f"no sandbox here: {reason}")
-
-
-@pytest.fixture
 def hostile(tmp_path, monkeypatch, contained):
     """``hostile(Class, **probe)``: an IsolatedController of that hostile controller,
     sandboxed (``sandbox=``, ``limits=`` and ``step_timeout_s=`` go to it)."""
@@ -463,8 +453,8 @@ print(json.dumps({
 """
 
 
-def test_a_ros_node_is_sandboxed_with_the_hosts_network(contained, tmp_path, brick_world,
-                                                        listener, capfd):
+def test_a_ros_node_is_sandboxed_with_a_network_of_its_own(contained, tmp_path, brick_world,
+                                                         listener, capfd):
     from turtlescout.ros.sim_node import NodeProcess, node_limits
 
     run = tmp_path / "run"
@@ -479,10 +469,10 @@ def test_a_ros_node_is_sandboxed_with_the_hosts_network(contained, tmp_path, bri
     while node.exit_code() is None and time.monotonic() < deadline:
         time.sleep(0.05)
     assert node.stop() == 0
-    got = json.loads(capfd.readouterr().out.splitlines()[-1])
-    assert got["pid"] == 2 and got["procs"] <= 3
+    got = json.loads(capfd.readouterr().err.splitlines()[-1])  # its prints: our stderr
+    assert got["pid"] < 10 and got["procs"] <= 4  # pid 1, the relay (and threads), the node
     assert got["world"] == "Permission denied" and got["run"] == []  # hidden
-    assert got["bridge"] == "reached"  # the host's loopback: ROS needs it
+    assert got["bridge"] == "[Errno 111] Connection refused"  # the host's loopback: not its
     assert got["cpu"] == 1800 and got["usr"] and got["tmp_writable"]
     assert not got["etc_writable"] and got["cwd"] == os.getcwd()
 
@@ -500,10 +490,10 @@ def test_stopping_a_sandboxed_node_interrupts_it_first(contained, tmp_path, capf
     assert node.sandboxed
     seen, deadline = "", time.monotonic() + 60
     while "ready" not in seen and time.monotonic() < deadline:
-        seen += capfd.readouterr().out
+        seen += capfd.readouterr().err
         time.sleep(0.05)
     assert node.stop() == 0  # SIGINT reached it inside, as Ctrl-C in its terminal would
-    assert "interrupted" in seen + capfd.readouterr().out
+    assert "interrupted" in seen + capfd.readouterr().err
 
 
 def test_a_node_over_its_memory_limit_is_told_so(contained, tmp_path):
@@ -513,7 +503,10 @@ def test_a_node_over_its_memory_limit_is_told_so(contained, tmp_path):
            "    blocks[-1][::4096] = b'1' * (16 << 10)\n")
     node = NodeProcess([sys.executable, "-c", hog], sandbox="require",
                        limits=Limits(memory_bytes=128 << 20))
-    node.proc.wait(60)
+    deadline = time.monotonic() + 60
+    while node.exit_code() is None and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert node.exit_code() == 128 + signal.SIGKILL
     assert node.limit_hit() == "memory limit (128 MiB)"
     assert node.stop() == 128 + signal.SIGKILL
 

@@ -27,7 +27,7 @@ def test_rclpy_node_drives_the_sim_and_feels_the_bumper(ros_env, brick_world, tm
                     "-p", "duration:=70.0", "-p", "speed:=0.3"),
         capture_output=True, text=True, timeout=240)
     assert done.returncode == 0, done.stderr
-    assert "BUMPER 1 1" in done.stdout  # the centre bumper's press reached the node
+    assert "BUMPER 1 1" in done.stderr  # the bumper reached the node (its prints: stderr)
     m = outputs(out)
     assert m["status"] == "completed" and m["sim_time_s"] == pytest.approx(60, abs=0.2)
     assert m["path_length_m"] > 1.0 and m["invisible_bumps"] >= 1

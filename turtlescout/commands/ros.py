@@ -92,6 +92,7 @@ def cmd_sim(args) -> int:
     from turtlescout.ros.graph import connect
     from turtlescout.ros.sim_node import (
         CONNECT_TIMEOUT_S,
+        SIM_NODE_NAME,
         NodeProcess,
         RosNodeController,
         faketime_env,
@@ -116,11 +117,12 @@ def cmd_sim(args) -> int:
     node = graph = None
     try:
         observers = ([Pacer(rate)] if rate is not None else []) + contest_observers(args, out)
-        graph = connect(args.ros, "turtlescout_sim", use_sim_time=True)  # for the nodes
-        if args.node:  # in the sandbox: the world's files and the run folder hidden
+        if args.node:  # in the sandbox: its own graph, the world and the run folder hidden
             hidden = [p for p in (args.world, *(args.model_path or ()), out) if p]
             node = NodeProcess(args.node, env, sandbox=args.sandbox, hidden=hidden,
-                               limits=node_limits(args.time_limit))
+                               limits=node_limits(args.time_limit), ros=args.ros)
+        graph = node.graph if node is not None and node.graph is not None else connect(
+            args.ros, SIM_NODE_NAME, use_sim_time=True)  # the host's graph
         controller = RosNodeController(
             graph, TOPICS[args.ros], lockstep=rate is None, publish_map=not args.no_map,
             node=node, wait_for_node_s=CONNECT_TIMEOUT_S if node else None)

@@ -9,46 +9,50 @@ it waits, each step, for the node's next command before the simulation goes on.
 A node that ``ros sim -- COMMAND`` starts runs in the sandbox
 (:mod:`turtlescout.sandbox`): its own pid, mount, IPC and UTS namespaces, the host's
 filesystem read-only with the world file, the model path and the run folder hidden,
-limits, and death with the contest. It shares the host's network: ROS 1's master and
-the bridge's TCPROS ports, and ROS 2's DDS discovery, are on the host's loopback. Its
-shared memory is its own, so its Fast DDS is told to use UDP only (for
-``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``, which adds shared memory, by a profile of
-the same, loopback-only discovery without it).
+limits, and death with the contest. Its network is its own too: a private loopback,
+with its ROS graph in it (a ROS 1 master of its own; ROS 2 discovery on that
+loopback) and the simulator's node beside it (:mod:`turtlescout.ros.relay`). So it
+reaches nothing of the host's, and two contests never share a graph.
 """
 
 from __future__ import annotations
 
+import contextlib
 import os
 import shlex
 import shutil
 import signal
+import socket
 import subprocess
 import sys
-import tempfile
 import threading
 import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from multiprocessing.connection import Connection
 from pathlib import Path
 
 from turtlescout import turtlebot2 as tb
 from turtlescout.errors import InputError
 from turtlescout.msgs import Observation, Twist
 from turtlescout.robot.controllers.base import ControllerInfo
+from turtlescout.robot.controllers.isolated import STDERR_FD
 from turtlescout.ros.graph import RosGraph
+from turtlescout.ros.relay import STOP_GRACE_S, TERM_GRACE_S, RelayFailed, RelayGraph
 from turtlescout.ros.topics import TopicMap, robot_transforms
-from turtlescout.sandbox import Limits, check_sandbox, interrupt, limit_hit, spawn, stop
-from turtlescout.sandbox.bwrap import HOME
+from turtlescout.sandbox import Limits, check_sandbox, limit_hit, spawn, stop
+from turtlescout.sandbox.bwrap import HOME, package_parent
 
 LOCKSTEP_WAIT_S = 0.1  # wall seconds a lockstep step waits for the node's command
 CONNECT_TIMEOUT_S = 60.0  # wall seconds a started node has to join the graph
 MAP_PERIOD_S = 1.0  # sim seconds between /map messages
-STOP_GRACE_S = 5.0  # wall seconds a node gets to exit after SIGINT
+SIM_NODE_NAME = "turtlescout_sim"  # the simulator's node in the graph
 # Variables whose folders a node may need to read (its workspaces, its libraries).
 PATH_VARIABLES = ("PATH", "LD_LIBRARY_PATH", "PYTHONPATH", "ROS_PACKAGE_PATH",
                   "CMAKE_PREFIX_PATH", "AMENT_PREFIX_PATH", "COLCON_PREFIX_PATH",
                   "PKG_CONFIG_PATH", "ROSLISP_PACKAGE_DIRECTORIES", "ROS_ROOT", "ROS_ETC_DIR",
-                  "VIRTUAL_ENV")
+                  "VIRTUAL_ENV", "FASTDDS_DEFAULT_PROFILES_FILE",
+                  "FASTRTPS_DEFAULT_PROFILES_FILE")
 
 
 class NodeFailed(RuntimeError):
@@ -98,124 +102,101 @@ def _to_hide(paths: Sequence[Path], needs: Sequence[Path]) -> list[Path]:
     return out
 
 
-# ROS 2 LOCALHOST discovery (unicast peers on 127.0.0.1, no multicast) without the
-# shared-memory transport rmw_fastrtps adds to it: the sandbox's /dev/shm is its own.
-FASTDDS_LOCALHOST_UDP = """<?xml version="1.0" encoding="UTF-8"?>
-<dds xmlns="http://www.eprosima.com">
-  <profiles>
-    <transport_descriptors>
-      <transport_descriptor>
-        <transport_id>turtlescout_udp_localhost</transport_id>
-        <type>UDPv4</type>
-        <interfaceWhiteList><address>127.0.0.1</address></interfaceWhiteList>
-        <maxInitialPeersRange>32</maxInitialPeersRange>
-      </transport_descriptor>
-    </transport_descriptors>
-    <participant profile_name="turtlescout_sandboxed_node" is_default_profile="true">
-      <rtps>
-        <userTransports><transport_id>turtlescout_udp_localhost</transport_id></userTransports>
-        <useBuiltinTransports>false</useBuiltinTransports>
-        <builtin>
-          <metatrafficUnicastLocatorList><locator/></metatrafficUnicastLocatorList>
-          <initialPeersList>
-            <locator><udpv4><address>127.0.0.1</address></udpv4></locator>
-          </initialPeersList>
-        </builtin>
-      </rtps>
-    </participant>
-  </profiles>
-</dds>
-"""
-PROFILE_VARIABLES = ("FASTDDS_DEFAULT_PROFILES_FILE", "FASTRTPS_DEFAULT_PROFILES_FILE")
-
-
-def _localhost_only(env: dict[str, str]) -> bool:
-    return (env.get("ROS_AUTOMATIC_DISCOVERY_RANGE") == "LOCALHOST"
-            or env.get("ROS_LOCALHOST_ONLY") == "1")
-
-
 class NodeProcess:
     """A node started by ``ros sim -- COMMAND...``, optionally under libfaketime, in the
     sandbox unless ``sandbox`` is ``off`` (see :mod:`turtlescout.sandbox`).
 
+    In the sandbox the node has a network of its own, with the ROS graph of generation
+    ``ros`` in it (:mod:`turtlescout.ros.relay`): :attr:`graph` is the contest's end of
+    that graph. Without ``ros`` the command runs alone there. A plain node (``off``, or
+    no sandbox here) shares the host's network and graph, and :attr:`graph` is None.
+
     ``hidden``: files and folders the node must not see (the world file, the run
     folder); ``limits``: the sandbox's (default :func:`node_limits`).
+
+    Raises
+    ------
+    InputError
+        No command, a command not found, or the sandbox's graph could not start (ROS
+        not installed for this Python, say).
     """
 
     def __init__(self, command: Sequence[str], env: dict[str, str] | None = None,
                  sandbox: str = "auto", hidden: Sequence[Path] = (),
-                 limits: Limits | None = None):
+                 limits: Limits | None = None, ros: str | None = None):
         if not command:
             raise InputError("--: no command given after --")
         if shutil.which(command[0]) is None and not os.path.exists(command[0]):
             raise InputError(f"{command[0]}: command not found")
         self.command = list(command)
         self.sandboxed = check_sandbox(sandbox)
-        self._profile: Path | None = None
+        self.graph: RelayGraph | None = None
         if not self.sandboxed:
-            self.proc = subprocess.Popen(self.command, env=env, start_new_session=True)
+            self.proc = subprocess.Popen(self.command, env=env, start_new_session=True,
+                                         stdout=STDERR_FD)  # its prints: our stderr
             return
         base = dict(os.environ if env is None else env)
-        # Logs and caches go to the sandbox's own HOME (the host's is read-only there);
-        # ROS 2's Fast DDS talks UDP only: the sandbox's shared memory is its own.
-        node_env = {"FASTDDS_BUILTIN_TRANSPORTS": "UDPv4", **base,
-                    "ROS_HOME": f"{HOME}/.ros", "ROS_LOG_DIR": f"{HOME}/.ros/log"}
+        # Logs and caches go to the sandbox's own HOME (the host's is read-only there).
+        private_home = {"ROS_HOME": f"{HOME}/.ros", "ROS_LOG_DIR": f"{HOME}/.ros/log"}
         needs = node_paths(self.command, base)
-        if _localhost_only(base) and not any(base.get(v) for v in PROFILE_VARIABLES):
-            fd, name = tempfile.mkstemp(prefix="turtlescout-fastdds-", suffix=".xml")
-            with os.fdopen(fd, "w") as f:
-                f.write(FASTDDS_LOCALHOST_UDP)
-            os.chmod(name, 0o644)  # the node's uid reads it
-            self._profile = Path(name)
-            needs.append(self._profile)
-            node_env.pop("ROS_LOCALHOST_ONLY", None)
-            node_env.update(ROS_AUTOMATIC_DISCOVERY_RANGE="SYSTEM_DEFAULT",
-                            **dict.fromkeys(PROFILE_VARIABLES, name))
+        ours, theirs = socket.socketpair()
+        relay_env = {**os.environ, **private_home, "PYTHONPATH": os.pathsep.join(
+            p for p in (str(package_parent()), os.environ.get("PYTHONPATH", "")) if p)}
+        argv = [sys.executable, "-c", "from turtlescout.ros.relay import main; main()",
+                str(theirs.fileno())]
         try:
-            self.proc = spawn(self.command, mode=sandbox, env=node_env, network=True,
+            self.proc = spawn(argv, mode=sandbox, env=relay_env, pass_fds=[theirs.fileno()],
                               host_fs=True, read_only=needs, hidden=_to_hide(hidden, needs),
-                              limits=limits or node_limits(), cwd=Path.cwd())
+                              limits=limits or node_limits(), cwd=Path.cwd(),
+                              stdout=STDERR_FD)
         except BaseException:
-            self._remove_profile()
+            ours.close()
             raise
+        finally:
+            theirs.close()
+        self.graph = RelayGraph(Connection(ours.detach()))
+        self.graph.send_setup({"generation": ros, "command": self.command, "cwd": os.getcwd(),
+                               "env": {**base, **private_home}, "node_name": SIM_NODE_NAME,
+                               "use_sim_time": True})
+        try:
+            self.graph.wait_ready(CONNECT_TIMEOUT_S)
+        except RelayFailed as exc:
+            self.stop()
+            raise InputError(f"ros sim: the node's sandbox: {exc}") from None
 
     def exit_code(self) -> int | None:
         """The node's exit code, or None while it runs."""
-        return self.proc.poll()
+        if self.graph is None:
+            return self.proc.poll()
+        if self.graph.node_exit is not None:
+            return self.graph.node_exit
+        if self.graph.alive and self.proc.poll() is None:
+            return None
+        return self.proc.poll() or 1  # its sandbox ended before it said how the node did
 
     def stop(self) -> int | None:
         """SIGINT (as Ctrl-C in its terminal), then SIGTERM, then SIGKILL (in the
-        sandbox: to every process it started); its exit code."""
-        for sig, wait_s in ((signal.SIGINT, STOP_GRACE_S), (signal.SIGTERM, 2.0)):
+        sandbox: then to every process it started); its exit code."""
+        if self.graph is not None:
+            if self.proc.poll() is None:
+                self.graph.stop_node(STOP_GRACE_S + 2 * TERM_GRACE_S + 1.0)
+            code = stop(self.proc)
+            return self.graph.node_exit if self.graph.node_exit is not None else code
+        for sig, wait_s in ((signal.SIGINT, STOP_GRACE_S), (signal.SIGTERM, TERM_GRACE_S)):
             if self.proc.poll() is not None:
                 break
-            if not self._signal(sig):
+            try:
+                os.killpg(self.proc.pid, sig)
+            except ProcessLookupError:
                 break
             try:
                 self.proc.wait(wait_s)
             except subprocess.TimeoutExpired:
                 continue
-        if self.sandboxed:
-            code = stop(self.proc)
-            self._remove_profile()
-            return code
         if self.proc.poll() is None:
-            self._signal(signal.SIGKILL)
+            with contextlib.suppress(ProcessLookupError):
+                os.killpg(self.proc.pid, signal.SIGKILL)
         return self.proc.wait()
-
-    def _remove_profile(self) -> None:
-        if self._profile is not None:
-            self._profile.unlink(missing_ok=True)
-            self._profile = None
-
-    def _signal(self, sig: int) -> bool:
-        if self.sandboxed:
-            return interrupt(self.proc, sig)
-        try:
-            os.killpg(self.proc.pid, sig)
-        except ProcessLookupError:
-            return False
-        return True
 
     def limit_hit(self) -> str | None:
         """The sandbox limit the node ran into (``memory limit (4 GiB)``), or None."""
