@@ -237,9 +237,13 @@ def _start_master(env: dict[str, str]) -> subprocess.Popen:
     """Debian's ``rosmaster --core`` on the sandbox's loopback, once it answers."""
     import rosgraph
 
-    master = subprocess.Popen(["rosmaster", "--core", "-p", str(MASTER_PORT)], env=env,
-                              stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
-                              start_new_session=True)
+    try:
+        master = subprocess.Popen(["rosmaster", "--core", "-p", str(MASTER_PORT)], env=env,
+                                  stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
+                                  start_new_session=True)
+    except FileNotFoundError:
+        raise InputError("rosmaster not found: apt-get install python3-rosmaster "
+                         "(or ros-core-dev)") from None
     deadline = time.monotonic() + MASTER_START_S
     while not rosgraph.is_master_online(MASTER_URI):
         if master.poll() is not None or time.monotonic() > deadline:
@@ -276,6 +280,9 @@ def _serve(conn: Connection, setup: dict, lock: threading.Lock) -> None:
     os.environ.update(relay_env)
     graph = None
     if generation == "1":
+        from turtlescout.ros.ros1 import import_ros1
+
+        import_ros1()  # or one line saying what to install
         _start_master(relay_env)
     if generation is not None:
         from turtlescout.ros.graph import connect

@@ -29,7 +29,9 @@ INSTALL_HINT = (
 MASTER_WAIT_S = 5.0  # how long to wait for a ROS master to come up
 
 
-def _import_ros1():
+def import_ros1():
+    """rospy, rosgraph and the message modules; :class:`RosUnavailable` (saying what to
+    install) where they are missing."""
     try:
         import geometry_msgs.msg as geometry_msgs
         import nav_msgs.msg as nav_msgs
@@ -51,7 +53,7 @@ class Ros1Graph:
     """One rospy node (rospy allows one per process). Signals stay turtlescout's."""
 
     def __init__(self, node_name: str, use_sim_time: bool = False):
-        rospy, rosgraph, self._m = _import_ros1()
+        rospy, rosgraph, self._m = import_ros1()
         self._rospy = rospy
         deadline = time.monotonic() + MASTER_WAIT_S  # a master started just now ('roscore &')
         while not rosgraph.is_master_online() and time.monotonic() < deadline:
