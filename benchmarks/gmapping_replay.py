@@ -36,6 +36,7 @@ import numpy as np
 
 from turtlescout import play
 from turtlescout.contest.scoring import Scorer
+from turtlescout.descriptions import TURTLEBOT2
 from turtlescout.msgs import BumperStates, LaserScan, OccupancyGrid, Odometry
 from turtlescout.robot.mapping.base import DEFAULT_MAPPER, make_mapper
 from turtlescout.robot.mapping.gmapping import FAITHFUL, PLUS, GMappingMapper, with_options
@@ -190,7 +191,7 @@ def replay(job: tuple[str, str, int]) -> dict:
         errors.append(math.hypot(wx[0] - true[j, 1], wy[0] - true[j, 2]))
     wall = time.perf_counter() - t0
     grid: OccupancyGrid = mapper.grid() if mapper._grid is not None else mapper._build_grid()
-    scorer = Scorer(world)
+    scorer = Scorer(world, TURTLEBOT2)
     recorded = OccupancyGrid(0.0, float(d["map_resolution"]), *map(float, d["map_origin"]),
                              d["map_data"], "map")
     return {

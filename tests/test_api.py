@@ -139,7 +139,7 @@ def test_a_failing_controller_is_a_status_with_every_output(tmp_path):
     ({"scan_noise_std": math.inf}, "scan_noise_std: must be a finite number >= 0"),
     ({"seed": -3}, "seed: must be an integer >= 0"),
     ({"out": 123}, "out: expected a folder path, got int"),
-    ({"referee": "x"}, "referee: expected a RefereeConfig, got str"),
+    ({"rules": "x"}, "rules: expected a ContestRules, got str"),
     ({"observers": object()}, "observers: expected a sequence of observers, got object"),
     ({"observers": [object()]}, "observers[0]: object has no on_start, on_step, on_end"),
     ({"progress": "x"}, "progress: expected a callable or None, got str"),

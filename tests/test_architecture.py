@@ -11,14 +11,18 @@ import turtlescout
 PACKAGE = Path(turtlescout.__file__).parent
 FORBIDDEN = ("turtlescout.sim", "turtlescout.world", "turtlescout.contest", "mujoco")
 
-BASE = ("errors", "turtlebot2", "geometry")
+# Data every layer may read: errors, geometry, the robot descriptions and the rulebook
+# (and the TurtleBot 2's numbers under their old names, taken from those).
+BASE = ("errors", "turtlebot2", "geometry", "descriptions", "rulebook")
 # What each layer may import from the package, besides itself. Data flows one way:
 # world -> sim -> msgs -> robot -> contest -> outputs; the API, bench, the Gymnasium
 # environment and the CLI call play().
 ALLOWED = {
     "errors": (),
-    "turtlebot2": (),
     "geometry": (),
+    "descriptions": (),
+    "rulebook": ("errors", "descriptions"),
+    "turtlebot2": ("descriptions", "rulebook"),
     "msgs": BASE,
     # The OS-level sandbox for user code (bubblewrap, seccomp, limits): nothing else.
     "sandbox": ("errors",),
@@ -127,7 +131,8 @@ def _robot_modules() -> list[Path]:
 
 def test_robot_stack_imports_only_messages_constants_errors_and_geometry():
     allowed = ("turtlescout.robot", "turtlescout.msgs", "turtlescout.turtlebot2",
-               "turtlescout.errors", "turtlescout.geometry", "turtlescout.sandbox")
+               "turtlescout.errors", "turtlescout.geometry", "turtlescout.sandbox",
+               "turtlescout.descriptions", "turtlescout.rulebook")
     offenders = {
         f"{path.relative_to(PACKAGE)} imports {name}"
         for path in _robot_modules()

@@ -15,6 +15,7 @@ from scipy import ndimage
 from turtlescout.bench.jobs import Job, cross_product, generated_arena
 from turtlescout.bench.summary import summarize
 from turtlescout.cli import main
+from turtlescout.descriptions import TURTLEBOT2
 from turtlescout.errors import InputError
 from turtlescout.msgs import Twist
 from turtlescout.sim import Simulator, simulator
@@ -270,7 +271,7 @@ def test_blind_start(arenas):
         faced = [ob for ob in world.obstacles if signed_distance(ob, hx, hy) <= 0.0]
         assert len(faced) == 1 and faced[0].visible
         assert faced[0].name.split("-")[0] in ("wall", "block", "cylinder")
-        ranges = Simulator(world).scan().ranges
+        ranges = Simulator(world, TURTLEBOT2).scan().ranges
         assert np.mean(np.isnan(ranges)) >= 0.5
 
 
@@ -361,7 +362,7 @@ def test_robot_never_crosses_a_1_mm_wall(angle_deg, monkeypatch):
             Obstacle("box", 0.0, 2.5, 0.6, size_x=5.0, size_y=0.001),
             Obstacle("box", -2.5, 0.0, 0.6, size_x=0.001, size_y=5.0),
             Obstacle("box", 2.5, 0.0, 0.6, size_x=0.001, size_y=5.0))
-    sim = Simulator(World((*room, wall), start))
+    sim = Simulator(World((*room, wall), start), TURTLEBOT2)
     # the scan sees the wall: every beam that meets it reads its true range
     scan = sim.scan()
     beams = yaw + scan.angle_min + scan.angle_increment * np.arange(len(scan.ranges))

@@ -158,7 +158,7 @@ def test_finished_needs_a_look_from_where_it_stands():
                                                 ("off", tb.MAX_SPEED)])
 def test_travel_times_use_the_speeds_the_governor_allows(governor, fast):
     controller = Frontier()
-    controller.reset(ControllerInfo(seed=0, time_limit_s=900.0, governor=governor))
+    controller.reset(ControllerInfo.for_contest(governor=governor))
     data = passage_map(width_cells=20)
     data[:, 81:-1] = 0
     obs = observe(data, -2.0, 0.0)

@@ -16,6 +16,7 @@ import numpy as np
 import pytest
 
 from turtlescout import turtlebot2 as tb
+from turtlescout.descriptions import TURTLEBOT2
 from turtlescout.msgs import BumperStates, Odometry
 from turtlescout.robot.mapping.gmapping import PLUS, GMappingMapper
 from turtlescout.robot.mapping.motion_model import compose, relative, sample_motion
@@ -63,7 +64,8 @@ def drive_model(model: OdometryModel, speed=0.2, turn_rate=0.0, seconds=5.0) -> 
 
 
 def reported(profile: str, **motion) -> Odometry:
-    m = OdometryModel(noise_profile(profile), np.random.default_rng(0))
+    m = OdometryModel(noise_profile(profile), np.random.default_rng(0),
+                      TURTLEBOT2.base.wheel_separation)
     first = m.message(0.0)
     assert first.yaw_variance == 0.0
     drive_model(m, **motion)
@@ -87,7 +89,8 @@ def test_yaw_variance_per_profile(motion):
 def test_yaw_variance_accumulates_along_the_path():
     """The difference of two messages' yaw variances is the increment's: the model's
     variance grows by the same amount for the same motion, wherever it happens."""
-    m = OdometryModel(noise_profile("realistic"), np.random.default_rng(1))
+    m = OdometryModel(noise_profile("realistic"), np.random.default_rng(1),
+                      TURTLEBOT2.base.wheel_separation)
     marks = [m.message(0.0).yaw_variance]
     for _ in range(3):
         drive_model(m, speed=0.2, turn_rate=0.3, seconds=2.0)
@@ -104,7 +107,8 @@ def test_reported_yaw_variance_is_honest(profile, motion):
     """Over many seeded runs, the yaw error's spread matches the reported variance."""
     errors, variances = [], []
     for seed in range(300):
-        m = OdometryModel(noise_profile(profile), np.random.default_rng(seed))
+        m = OdometryModel(noise_profile(profile), np.random.default_rng(seed),
+                          TURTLEBOT2.base.wheel_separation)
         drive_model(m, seconds=2.0, **motion)
         true_yaw = math.remainder(motion.get("turn_rate", 0.0) * 2.0, math.tau)
         errors.append(math.remainder(m.yaw - true_yaw, math.tau))

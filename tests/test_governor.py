@@ -1,10 +1,13 @@
 """The speed governor clamps every command with the robot's own data only."""
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
 
 from turtlescout import play
 from turtlescout import turtlebot2 as tb
+from turtlescout.descriptions import TURTLEBOT2
 from turtlescout.errors import InputError
 from turtlescout.msgs import (
     BumperStates,
@@ -15,7 +18,10 @@ from turtlescout.msgs import (
     Twist,
 )
 from turtlescout.robot.safety.governor import GovernorConfig, SpeedGovernor, scan_clearance
+from turtlescout.rulebook import DEFAULT_CONTEST
 from turtlescout.world.model import Pose2D, World
+
+RULES_100S = replace(DEFAULT_CONTEST.rules, time_limit_s=100.0)
 
 
 def scan(ranges) -> LaserScan:
@@ -36,7 +42,7 @@ def obs(ranges=3.0, data=None, t=1.0, **bumpers) -> Observation:
 
 
 def scan_mode() -> SpeedGovernor:
-    return SpeedGovernor(GovernorConfig(hidden_low_walls=False, time_limit_s=100.0))
+    return SpeedGovernor(RULES_100S, TURTLEBOT2, GovernorConfig(hidden_low_walls=False))
 
 
 FAST = Twist(0.4, 0.3)
@@ -80,7 +86,7 @@ def test_a_bump_is_remembered():
 
 
 def test_strict_mode_assumes_hidden_low_walls_and_stops_at_the_limit():
-    strict = SpeedGovernor(GovernorConfig(time_limit_s=100.0))
+    strict = SpeedGovernor(RULES_100S, TURTLEBOT2)
     assert strict.filter(FAST, obs()).linear_x == 0.1
     assert strict.filter(FAST, obs(t=100.0)) == Twist(0.0, 0.0)
 

@@ -142,7 +142,7 @@ def test_in_process_controllers_get_the_same_verdicts(name):
 
 def test_a_controller_that_never_answers_times_out(sample_controllers):
     bot = IsolatedController("sample_controllers:Sleeps", step_timeout_s=1.0)
-    bot.reset(ControllerInfo(seed=0, time_limit_s=10.0))
+    bot.reset(ControllerInfo.for_contest())
     from turtlescout.msgs import BumperStates, Observation, Odometry
 
     with pytest.raises(ControllerFailed, match=r"step\(\) took longer than 1 s"):
@@ -206,11 +206,16 @@ def test_a_bad_out_folder_is_refused_before_the_contest(kind, tmp_path, capsys):
 
 
 def test_bumps_after_the_time_limit_do_not_count():
-    from turtlescout.contest.referee import Referee, RefereeConfig
+    from dataclasses import replace
+
+    from turtlescout.contest.referee import Referee
+    from turtlescout.descriptions import TURTLEBOT2
+    from turtlescout.rulebook import DEFAULT_CONTEST
     from turtlescout.sim.simulator import Contact, TruthState
 
     wall = Obstacle("box", 1.0, 0.0, 0.5, size_x=0.2, size_y=2.0)
-    referee = Referee(World((wall,), Pose2D(0, 0, 0)), RefereeConfig(time_limit_s=1.0))
+    referee = Referee(World((wall,), Pose2D(0, 0, 0)),
+                      replace(DEFAULT_CONTEST.rules, time_limit_s=1.0), TURTLEBOT2)
     touch = (Contact(0, 0.9, 0.0, 0.05),)
     referee.observe([TruthState(t, 0.7, 0.0, 0.0, 0.0, 0.0, touch if t in (0.5, 1.5) else ())
                      for t in np.arange(0.0, 2.0, 0.05).round(2)])

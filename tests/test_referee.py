@@ -1,14 +1,19 @@
 """The referee judges speed, contacts and the time limit from ground truth."""
 
 import math
+from dataclasses import replace
 
 import pytest
 
 from turtlescout import play
-from turtlescout.contest.referee import Referee, RefereeConfig
+from turtlescout.contest.referee import Referee
+from turtlescout.descriptions import TURTLEBOT2
 from turtlescout.msgs import Twist
+from turtlescout.rulebook import DEFAULT_CONTEST
 from turtlescout.sim.simulator import Contact, TruthState
 from turtlescout.world.model import Obstacle, Pose2D, World
+
+RULES = DEFAULT_CONTEST.rules
 
 DT = 0.05
 
@@ -37,7 +42,7 @@ def drive(referee: Referee, t0: float, seconds: float, x0: float, y: float, v: f
 
 
 def test_injected_over_speed_is_caught():
-    ref = Referee(room())
+    ref = Referee(room(), RULES, TURTLEBOT2)
     t = drive(ref, 0.0, 2.0, -2.0, 0.0, 0.2)  # legal
     drive(ref, t, 2.0, -1.6, 0.0, 0.3)  # too fast for 2 s
     s = ref.summary()
@@ -47,10 +52,10 @@ def test_injected_over_speed_is_caught():
 
 
 def test_tolerance_and_configurable_thresholds():
-    ref = Referee(room())
+    ref = Referee(room(), RULES, TURTLEBOT2)
     drive(ref, 0.0, 3.0, -2.0, 0.0, 0.255)
     assert ref.summary()["speed_violation_s"] == 0.0
-    strict = Referee(room(), RefereeConfig(max_speed=0.2))
+    strict = Referee(room(), replace(RULES, max_speed=0.2), TURTLEBOT2)
     drive(strict, 0.0, 3.0, -2.0, 0.0, 0.255)
     assert strict.summary()["speed_violation_s"] > 2.5
 
@@ -58,19 +63,19 @@ def test_tolerance_and_configurable_thresholds():
 def test_near_obstacle_speed_limit():
     # Body edge 0.2 m from the south wall's face (y = -2.925): clearance < 0.3 m.
     y_near = -2.925 + 0.178 + 0.2
-    fast_near = Referee(room())
+    fast_near = Referee(room(), RULES, TURTLEBOT2)
     drive(fast_near, 0.0, 2.0, -2.0, y_near, 0.2)
     assert fast_near.summary()["speed_violation_near_s"] == pytest.approx(2.0, abs=0.3)
-    slow_near = Referee(room())
+    slow_near = Referee(room(), RULES, TURTLEBOT2)
     drive(slow_near, 0.0, 2.0, -2.0, y_near, 0.1)
     assert slow_near.summary()["speed_violation_s"] == 0.0
-    fast_far = Referee(room())
+    fast_far = Referee(room(), RULES, TURTLEBOT2)
     drive(fast_far, 0.0, 2.0, -2.0, 0.0, 0.2)
     assert fast_far.summary()["speed_violation_s"] == 0.0
 
 
 def test_speed_is_smoothed_over_a_quarter_second():
-    ref = Referee(room())
+    ref = Referee(room(), RULES, TURTLEBOT2)
     t = drive(ref, 0.0, 1.0, -2.0, 0.0, 0.2)
     t = drive(ref, t, DT, -1.8, 0.0, 0.5)  # a single 50 ms spike
     drive(ref, t, 1.0, -1.775, 0.0, 0.2)
@@ -81,7 +86,7 @@ def test_speed_is_smoothed_over_a_quarter_second():
 def test_contact_episodes_split_visible_and_low_obstacles():
     brick = Obstacle("box", 1.0, 0.0, 0.2, size_x=0.16, size_y=1.0, name="brick")
     world = room(brick)
-    ref = Referee(world)
+    ref = Referee(world, RULES, TURTLEBOT2)
     wall_touch = (Contact(2, 2.9, 0.0, 0.07),)
     brick_touch = (Contact(4, 0.92, 0.0, 0.07),)
     t = drive(ref, 0.0, 0.5, 0.0, 0.0, 0.0, brick_touch)  # one episode ...
@@ -96,7 +101,7 @@ def test_contact_episodes_split_visible_and_low_obstacles():
 
 
 def test_motion_after_the_limit_is_recorded():
-    ref = Referee(room(), RefereeConfig(time_limit_s=2.0))
+    ref = Referee(room(), replace(RULES, time_limit_s=2.0), TURTLEBOT2)
     t = drive(ref, 0.0, 2.0, -2.0, 0.0, 0.2)
     drive(ref, t, 1.0, -1.6, 0.0, 0.2)  # still moving for 1 s after the limit
     s = ref.summary()

@@ -7,6 +7,7 @@ does, and check that the speed rules see the motion and that the run is ``tamper
 """
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -15,10 +16,14 @@ from turtlescout import RunStatus, play
 from turtlescout.contest.records import RunConfig
 from turtlescout.contest.referee import UNEXPLAINED_MOTION, Referee
 from turtlescout.contest.runner import Contest
+from turtlescout.descriptions import TURTLEBOT2
 from turtlescout.msgs import Twist
 from turtlescout.robot.mapping.occupancy import OdometryMapper
+from turtlescout.rulebook import DEFAULT_CONTEST
 from turtlescout.sim.simulator import TruthState
 from turtlescout.world.model import Obstacle, Pose2D, World
+
+RULES = DEFAULT_CONTEST.rules
 
 DT = 0.05
 
@@ -47,7 +52,7 @@ def samples(seconds: float, pose_speed: float, v_forward: float, x0: float = -2.
 
 
 def test_speed_is_measured_from_the_pose_when_the_velocity_says_zero():
-    ref = Referee(room())
+    ref = Referee(room(), RULES, TURTLEBOT2)
     ref.observe(samples(3.0, 0.3, 0.0))  # 0.3 m/s on the pose, 0 in qvel
     s = ref.summary()
     assert s["max_speed_mps"] == pytest.approx(0.3, abs=1e-6)
@@ -56,7 +61,8 @@ def test_speed_is_measured_from_the_pose_when_the_velocity_says_zero():
     assert ref.violation_s(0) == pytest.approx(s["speed_violation_s"])
     assert ref.violation_s(ref.sample_count - 5) == pytest.approx(5 * DT)
     assert ref.tampering() is not None  # and it moved without its velocity
-    honest = Referee(room())  # the same drive with the velocity that goes with it
+    # the same drive with the velocity that goes with it
+    honest = Referee(room(), RULES, TURTLEBOT2)
     honest.observe(samples(3.0, 0.3, 0.3))
     h = honest.summary()
     assert h["max_speed_mps"] == pytest.approx(s["max_speed_mps"])
@@ -66,7 +72,7 @@ def test_speed_is_measured_from_the_pose_when_the_velocity_says_zero():
 
 
 def test_a_pose_that_moves_without_its_velocity_is_tampering():
-    ref = Referee(room())
+    ref = Referee(room(), RULES, TURTLEBOT2)
     ref.observe(samples(1.0, 0.2, 0.2))  # honest
     # a contact's jolt: 4 cm sideways in 0.1 s that the velocity does not show
     ref.observe([TruthState(1.0 + k * DT, -1.8, 0.02 * k, 0.0, 0.0, 0.0, ()) for k in (1, 2)])
@@ -83,7 +89,7 @@ def test_a_pose_that_moves_without_its_velocity_is_tampering():
 def test_a_pose_moved_against_its_velocity_is_tampering():
     """Driven backwards at 0.1 m/s and moved forwards at 0.1 m/s: the speeds agree,
     the directions do not."""
-    ref = Referee(room())
+    ref = Referee(room(), RULES, TURTLEBOT2)
     ref.observe(samples(5.0, 0.1, -0.1))
     assert ref.tampering() is not None
     assert ref.summary()["speed_violation_s"] == 0.0
@@ -97,7 +103,8 @@ def moved_from_outside(per_step: float, steps: int, command: Twist | None = None
     """A contest whose robot is moved ``per_step`` m along +x before each of its first
     ``steps`` control steps after the first, by writing the simulator's qpos, while it is
     commanded ``command``; the record."""
-    config = RunConfig(room(), None, "odometry", time_limit_s, governor="off")
+    config = RunConfig(room(), None, "odometry", DEFAULT_CONTEST.name,
+                       replace(RULES, time_limit_s=time_limit_s), TURTLEBOT2, governor="off")
     contest = Contest(config, None, OdometryMapper())
     contest.start()
     while not contest.time_up:

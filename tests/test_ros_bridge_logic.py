@@ -2,6 +2,7 @@
 
 import threading
 import time
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -23,6 +24,13 @@ from turtlescout.robot.stack import RobotStack
 from turtlescout.ros.drive_node import DriveNode
 from turtlescout.ros.sim_node import NodeFailed, RosNodeController
 from turtlescout.ros.topics import TOPICS
+from turtlescout.rulebook import DEFAULT_CONTEST
+
+
+def info_for(time_limit_s: float) -> ControllerInfo:
+    """The 2021 contest's info, ``time_limit_s`` long."""
+    return ControllerInfo(0, replace(DEFAULT_CONTEST.rules, time_limit_s=time_limit_s),
+                          DEFAULT_CONTEST.robot)
 
 
 class MemoryGraph:
@@ -73,7 +81,7 @@ def observation(t, events=(), new_scan=True):
 
 def sim_controller(graph, **kw):
     controller = RosNodeController(graph, TOPICS["1"], announce=lambda line: None, **kw)
-    controller.reset(ControllerInfo(0, 60.0))
+    controller.reset(info_for(60.0))
     return controller
 
 
@@ -162,7 +170,7 @@ def test_a_node_that_never_joins_is_an_error():
                                    announce=lambda line: None)
     started = time.monotonic()
     with pytest.raises(NodeFailed, match="no node joined"):
-        controller.reset(ControllerInfo(0, 60.0))
+        controller.reset(info_for(60.0))
     assert time.monotonic() - started < 10
 
 
@@ -183,7 +191,7 @@ class Recording:
 def drive(time_limit_s=5.0, governor=False):
     graph = MemoryGraph()
     controller = Recording()
-    stack = RobotStack(controller, make_mapper("odometry"), ControllerInfo(0, time_limit_s),
+    stack = RobotStack(controller, make_mapper("odometry"), info_for(time_limit_s),
                        governor)
     return graph, controller, DriveNode(graph, TOPICS["1"], stack)
 

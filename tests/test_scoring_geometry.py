@@ -18,6 +18,7 @@ from hypothesis import strategies as st
 
 from turtlescout import play
 from turtlescout.contest.scoring import Scorer
+from turtlescout.descriptions import TURTLEBOT2
 from turtlescout.msgs import OccupancyGrid
 from turtlescout.turtlebot2 import BASE_RADIUS
 from turtlescout.world.generator import boundary_walls
@@ -138,7 +139,7 @@ def test_closed_room_is_explorable_and_scores_fully(w, h, t, deg, centre, start,
     margin = 0.3  # keeps the robot disk clear of the walls at the start
     local_start = (start[0] * (w / 2 - margin), start[1] * (h / 2 - margin))
     world = rotated_room(w, h, t, deg, centre, local_start, yaw)
-    scorer = Scorer(world, RES)
+    scorer = Scorer(world, TURTLEBOT2, RES)
     assert scorer.enclosed
 
     # No leak: every explorable cell's square lies inside the room's interior ...
@@ -302,7 +303,7 @@ def test_face_on_a_cell_edge_claims_the_cell():
 
 def test_six_metre_room_with_one_cm_walls():
     world = rotated_room(6.0, 6.0, 0.01, 0.0, start=(0.3, -0.2))
-    scorer = Scorer(world, RES)
+    scorer = Scorer(world, TURTLEBOT2, RES)
     assert scorer.enclosed
     assert 36.0 - 4 * 6.0 * RES <= scorer.explorable_m2 <= 36.0
     cx, cy = scorer.raster.centres()
@@ -312,7 +313,7 @@ def test_six_metre_room_with_one_cm_walls():
 
 def test_start_outside_the_walls_is_not_enclosed():
     world = World(boundary_walls(), Pose2D(5.0, 0.0))
-    scorer = Scorer(world, RES)
+    scorer = Scorer(world, TURTLEBOT2, RES)
     assert not scorer.enclosed
     cx, cy = scorer.raster.centres()
     ex, ey = cx[scorer.explorable], cy[scorer.explorable]
@@ -347,16 +348,16 @@ def test_unenclosed_world_plays(obstacles, tmp_path):
 
 
 def test_enclosed_is_reported_for_a_closed_room():
-    scorer = Scorer(rotated_room(3.0, 3.0, 0.15, 20.0), RES)
+    scorer = Scorer(rotated_room(3.0, 3.0, 0.15, 20.0), TURTLEBOT2, RES)
     assert scorer.enclosed and scorer.explorable_m2 > 8.0
 
 
 def test_a_start_a_few_mm_from_an_obstacle_still_has_its_explorable_area():
     # The start cell's centre may lie nearer the obstacle than the robot radius.
-    room = Scorer(World(boundary_walls(), Pose2D(0.0, 0.0, 0.0))).explorable_m2
+    room = Scorer(World(boundary_walls(), Pose2D(0.0, 0.0, 0.0)), TURTLEBOT2).explorable_m2
     for gap in (0.001, 0.005, 0.02):
         for y in (0.3, 0.31, 0.325):  # different offsets of the start in its cell
             pillar = Obstacle("cylinder", 1.0, y, 0.6, radius=0.2)
             start = Pose2D(1.0 - 0.2 - BASE_RADIUS - gap, y, 0.0)
-            scorer = Scorer(World((*boundary_walls(), pillar), start))
+            scorer = Scorer(World((*boundary_walls(), pillar), start), TURTLEBOT2)
             assert scorer.explorable_m2 > 0.9 * room

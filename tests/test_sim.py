@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 
 from turtlescout import turtlebot2 as tb
+from turtlescout.descriptions import TURTLEBOT2
 from turtlescout.msgs import Bumper, BumperState, Twist
 from turtlescout.sim import SimConfig, Simulator, TruthState
 from turtlescout.sim.bumpers import bumper_for_bearing
@@ -102,7 +103,7 @@ def east_wall_ranges(sim: Simulator, wall_x: float) -> tuple[np.ndarray, np.ndar
 # -- 1. straight drive -----------------------------------------------------------------
 def test_straight_drive_covers_commanded_distance():
     start = Pose2D(-2.0, 0.5, 0.0)
-    sim = Simulator(room(start=start))
+    sim = Simulator(room(start=start), TURTLEBOT2)
     t0 = sim.truth()
     samples = drive(sim, Twist(linear_x=0.2), 5.0)
     t = sim.truth()
@@ -119,7 +120,7 @@ def test_straight_drive_covers_commanded_distance():
 @pytest.mark.parametrize("distance", [1.0, 2.5, 4.0])
 def test_scan_reads_wall_head_on(distance: float):
     wall_x = 5.0
-    sim = Simulator(room(start=start_with_sensor_at(wall_x - distance, 0.0, 0.0)))
+    sim = Simulator(room(start=start_with_sensor_at(wall_x - distance, 0.0, 0.0)), TURTLEBOT2)
     sim.advance(0.2)  # settle on the floor
     scan = sim.scan()
     assert not np.isinf(scan.ranges).any()
@@ -136,7 +137,7 @@ def test_scan_reads_wall_head_on(distance: float):
 
 def test_scan_side_beams_with_yawed_robot():
     wall_x, d, yaw = 5.0, 2.0, math.radians(20.0)  # d: sensor to wall, perpendicular
-    sim = Simulator(room(start=start_with_sensor_at(wall_x - d, 0.0, yaw)))
+    sim = Simulator(room(start=start_with_sensor_at(wall_x - d, 0.0, yaw)), TURTLEBOT2)
     sim.advance(0.2)
     scan = sim.scan()
     assert not np.isinf(scan.ranges).any()
@@ -158,7 +159,7 @@ def test_scan_side_beams_with_yawed_robot():
 # -- 3. invalid ranges are NaN ---------------------------------------------------------
 @pytest.mark.parametrize("depth", [0.3, 0.4, 0.44])
 def test_scan_near_wall_is_nan(depth: float):
-    sim = Simulator(room(start=start_with_sensor_at(5.0 - depth, 0.0, 0.0)))
+    sim = Simulator(room(start=start_with_sensor_at(5.0 - depth, 0.0, 0.0)), TURTLEBOT2)
     sim.advance(0.2)
     ranges, expected, _ = east_wall_ranges(sim, 5.0)
     assert np.all(np.isnan(ranges))
@@ -169,19 +170,19 @@ def test_scan_near_wall_is_nan(depth: float):
 
 def test_scan_far_limit_is_depth_not_euclidean():
     # Depth 4.9 m: valid everywhere, although the widest beams are 5.66 m long.
-    sim = Simulator(room(start=start_with_sensor_at(5.0 - 4.9, 0.0, 0.0)))
+    sim = Simulator(room(start=start_with_sensor_at(5.0 - 4.9, 0.0, 0.0)), TURTLEBOT2)
     ranges, expected, _ = east_wall_ranges(sim, 5.0)
     assert np.all(np.isfinite(ranges))
     assert expected.max() > tb.SCAN_RANGE_MAX + 0.5
     np.testing.assert_allclose(ranges, expected, atol=SCAN_TOL)
     # Depth 5.1 m: all NaN.
-    sim = Simulator(room(start=start_with_sensor_at(5.0 - 5.1, 0.0, 0.0)))
+    sim = Simulator(room(start=start_with_sensor_at(5.0 - 5.1, 0.0, 0.0)), TURTLEBOT2)
     ranges, _, _ = east_wall_ranges(sim, 5.0)
     assert np.all(np.isnan(ranges))
 
 
 def test_scan_nothing_in_range_is_all_nan():
-    sim = Simulator(room(start=Pose2D(0.0, 0.0, 0.0), half=7.0))
+    sim = Simulator(room(start=Pose2D(0.0, 0.0, 0.0), half=7.0), TURTLEBOT2)
     scan = sim.scan()
     assert not np.isinf(scan.ranges).any()
     assert np.all(np.isnan(scan.ranges))
@@ -191,7 +192,7 @@ def test_scan_side_beam_euclidean_over_min_but_depth_under_min_is_nan():
     # Yawed 30 degrees towards a wall 0.5 m (perpendicular) from the sensor: the right
     # beams meet it almost square on, 0.5 m away (> 0.45 m) but only ~0.433 m deep.
     d, yaw = 0.5, math.radians(30.0)
-    sim = Simulator(room(start=start_with_sensor_at(5.0 - d, 0.0, yaw)))
+    sim = Simulator(room(start=start_with_sensor_at(5.0 - d, 0.0, yaw)), TURTLEBOT2)
     sim.advance(0.2)
     ranges, expected, depth = east_wall_ranges(sim, 5.0)
     margin = 1e-3
@@ -220,7 +221,7 @@ def low_wall_world(yaw: float) -> World:
 def test_low_wall_is_invisible_to_scan():
     world = low_wall_world(0.0)
     assert not world.obstacles[-1].visible
-    sim = Simulator(world)
+    sim = Simulator(world, TURTLEBOT2)
     sim.advance(0.2)
     ranges, expected, _ = east_wall_ranges(sim, 5.0)  # the tall wall behind it
     sx, _ = sensor_xy(sim.truth())
@@ -236,7 +237,7 @@ def test_low_wall_is_invisible_to_scan():
 )
 def test_low_wall_presses_bumper_facing_it(yaw_deg: float, expected: Bumper):
     """Heading -60 degrees the +x wall lies 60 degrees to the robot's left; +60 to its right."""
-    sim = Simulator(low_wall_world(math.radians(yaw_deg)))
+    sim = Simulator(low_wall_world(math.radians(yaw_deg)), TURTLEBOT2)
     low_index = len(sim.world.obstacles) - 1
     assert sim.bumpers().events == ()
     events = []
@@ -285,7 +286,7 @@ def test_low_wall_presses_bumper_facing_it(yaw_deg: float, expected: Bumper):
 
 def test_low_wall_behind_presses_no_bumper():
     """The Kobuki has no rear bumper: reversing into a low wall presses nothing."""
-    sim = Simulator(low_wall_world(math.pi))  # facing -x, the low wall behind
+    sim = Simulator(low_wall_world(math.pi), TURTLEBOT2)  # facing -x, the low wall behind
     low_index = len(sim.world.obstacles) - 1
     events = []
     touched = False
@@ -327,7 +328,7 @@ def test_low_wall_behind_presses_no_bumper():
     ],
 )
 def test_bumper_for_bearing(bearing: float, expected: Bumper | None):
-    assert bumper_for_bearing(bearing) == expected
+    assert bumper_for_bearing(bearing, TURTLEBOT2.bumpers) == expected
 
 
 # -- 6. odometry -----------------------------------------------------------------------
@@ -341,7 +342,8 @@ def curves(t: float) -> Twist:
 
 def odom_run(profile: str, seed: int, seconds: float):
     """Drive the curves in a 20 x 20 m room; return the odometry, the truth and the path."""
-    sim = Simulator(room(start=ODOM_START, half=10.0), SimConfig(odometry_noise=profile, seed=seed))
+    sim = Simulator(room(start=ODOM_START, half=10.0), TURTLEBOT2,
+                    SimConfig(odometry_noise=profile, seed=seed))
     t0 = sim.truth()
     samples = drive(sim, curves, seconds)
     assert all(not s.contacts for s in samples), "the drive must not touch a wall"
@@ -355,7 +357,7 @@ def position_error(odom, truth: TruthState) -> float:
 
 @pytest.mark.parametrize("profile", ["none", "gazebo", "realistic", "high"])
 def test_odometry_starts_at_origin(profile: str):
-    sim = Simulator(room(start=ODOM_START), SimConfig(odometry_noise=profile, seed=1))
+    sim = Simulator(room(start=ODOM_START), TURTLEBOT2, SimConfig(odometry_noise=profile, seed=1))
     o = sim.odometry()
     assert (o.x, o.y, o.yaw) == (0.0, 0.0, 0.0)
     assert o.frame_id == "odom"
@@ -432,7 +434,8 @@ def test_odometry_high_drifts_more_than_realistic(long_drift, seed: int):
 @pytest.mark.parametrize("profile", ["none", "gazebo", "realistic"])
 @pytest.mark.parametrize("twist", [Twist(0.2, 0.5), Twist(-0.15, -0.3), Twist(0.0, 1.0)], ids=str)
 def test_odometry_velocity_matches_command(profile: str, twist: Twist):
-    sim = Simulator(room(start=Pose2D(0.0, 0.0, 0.5)), SimConfig(odometry_noise=profile, seed=3))
+    sim = Simulator(room(start=Pose2D(0.0, 0.0, 0.5)), TURTLEBOT2,
+                    SimConfig(odometry_noise=profile, seed=3))
     drive(sim, twist, 1.0)  # reach steady state
     v, w = [], []
     for _ in range(20):
@@ -451,7 +454,8 @@ def test_odometry_velocity_matches_command(profile: str, twist: Twist):
 
 def test_odometry_same_seed_identical_different_seed_differs():
     def trace(seed: int) -> np.ndarray:
-        sim = Simulator(room(start=ODOM_START), SimConfig(odometry_noise="realistic", seed=seed))
+        sim = Simulator(room(start=ODOM_START), TURTLEBOT2,
+                        SimConfig(odometry_noise="realistic", seed=seed))
         rows = []
         for _ in range(50):
             sim.command(curves(sim.time))
@@ -468,7 +472,7 @@ def test_odometry_same_seed_identical_different_seed_differs():
 
 # -- 7. command timeout ----------------------------------------------------------------
 def test_base_stops_without_commands():
-    sim = Simulator(room(start=Pose2D(-2.0, 0.0, 0.0)))
+    sim = Simulator(room(start=Pose2D(-2.0, 0.0, 0.0)), TURTLEBOT2)
     drive(sim, Twist(linear_x=0.2), 2.0)
     moving = sim.truth()
     assert moving.v_forward == pytest.approx(0.2, abs=0.01)
@@ -490,7 +494,7 @@ def test_base_stops_without_commands():
 def test_same_seed_same_truth_trajectory():
     def run(seed: int) -> tuple[np.ndarray, np.ndarray]:
         config = SimConfig(odometry_noise="realistic", scan_noise_std=0.01, seed=seed)
-        sim = Simulator(room(start=Pose2D(3.5, 0.0, 0.3), half=5.0), config)
+        sim = Simulator(room(start=Pose2D(3.5, 0.0, 0.3), half=5.0), TURTLEBOT2, config)
         truth, scans = [], []
         # Curves that run into the east wall (contacts make any divergence grow), then
         # back away from it; a noisy scan every second.

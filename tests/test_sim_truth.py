@@ -7,6 +7,7 @@ import numpy as np
 import pytest
 
 from turtlescout import turtlebot2 as tb
+from turtlescout.descriptions import TURTLEBOT2
 from turtlescout.sim import Simulator
 from turtlescout.world.generator import generate_arena
 from turtlescout.world.model import Obstacle, Pose2D, World
@@ -29,7 +30,8 @@ def test_every_scan_endpoint_lies_on_a_tall_obstacle_surface(seed):
     tall = [ob for ob in world.obstacles if ob.visible]
     checked = 0
     for k, yaw in enumerate(np.linspace(0, 2 * np.pi, 8, endpoint=False)):
-        sim = Simulator(replace(world, start=replace(world.start, yaw=world.start.yaw + yaw)))
+        sim = Simulator(replace(world, start=replace(world.start, yaw=world.start.yaw + yaw)),
+                        TURTLEBOT2)
         x, y = scan_endpoints(sim)
         if len(x):
             d = min_signed_distance(tall, x, y)
@@ -40,7 +42,7 @@ def test_every_scan_endpoint_lies_on_a_tall_obstacle_surface(seed):
 
 def test_a_yawed_box_is_where_the_world_file_says():
     wall = Obstacle("box", 0.0, 2.0, 0.6, size_x=3.0, size_y=0.2, yaw_deg=30.0)
-    sim = Simulator(World((wall,), Pose2D(0.0, 0.0, math.pi / 2)))
+    sim = Simulator(World((wall,), Pose2D(0.0, 0.0, math.pi / 2)), TURTLEBOT2)
     # Straight up from the sensor (0, -0.087): the wall's lower face crosses x = 0 at
     # y = 2 - 0.1 / cos(30°).
     centre = sim.scan().ranges[np.argmin(np.abs(sim.scan().angles))]

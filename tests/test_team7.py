@@ -43,7 +43,7 @@ def obs(t=5.0, ranges=2.0, yaw=0.0, x=0.0, y=0.0, pose=None, **bumpers) -> Obser
 
 def controller(seed=0, **params) -> Team7:
     c = Team7(Team7Params(**params))
-    c.reset(ControllerInfo(seed=seed, time_limit_s=900.0))
+    c.reset(ControllerInfo.for_contest(seed=seed))
     return c
 
 

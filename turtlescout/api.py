@@ -7,21 +7,20 @@ from __future__ import annotations
 
 import os
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
-from turtlescout import turtlebot2 as tb
 from turtlescout.contest.observers import RunObserver
 from turtlescout.contest.records import RunConfig, RunRecord, RunStatus
-from turtlescout.contest.referee import RefereeConfig
 from turtlescout.contest.runner import Progress, make_governor, run_contest
 from turtlescout.contest.signals import StopSignals
-from turtlescout.errors import InputError
+from turtlescout.errors import InputError, check_number
 from turtlescout.robot.controllers.base import CONTROLLERS, DEFAULT_CONTROLLER, load_controller
 from turtlescout.robot.controllers.isolated import ControllerFailed, IsolatedController
-from turtlescout.robot.mapping.base import DEFAULT_MAPPER, make_mapper
+from turtlescout.robot.mapping.base import make_mapper
 from turtlescout.robot.mapping.isolated import IsolatedMapper
+from turtlescout.rulebook import DEFAULT_CONTEST, ContestProfile, ContestRules, contest_profile
 from turtlescout.sandbox import check_sandbox
 from turtlescout.world.model import Pose2D, World
 
@@ -67,17 +66,18 @@ class Result:
 def play(
     world: str | os.PathLike[str] | World | int,
     controller: Any = DEFAULT_CONTROLLER,
-    mapper: Any = DEFAULT_MAPPER,
+    mapper: Any = None,
     *,
     seed: int = 0,
-    time_limit_s: float = tb.TIME_LIMIT_S,
+    contest: str | ContestProfile = DEFAULT_CONTEST.name,
+    rules: ContestRules | None = None,
+    time_limit_s: float | None = None,
     odometry_noise: str = "gazebo",
     scan_noise_std: float = 0.0,
     governor: str = "strict",
     family: str | None = None,
     model_path: Sequence[str | os.PathLike[str]] = (),
     start: Pose2D | None = None,
-    referee: RefereeConfig | None = None,
     out: str | os.PathLike[str] | None = None,
     observers: Sequence[RunObserver] = (),
     progress: Progress | None = None,
@@ -95,12 +95,19 @@ def play(
     controller, mapper : str, class or instance
         A built-in name (``frontier``, ``team7``, ``wander``; ``gmapping``,
         ``odometry``), a ``package.module:Class`` string, a class (instantiated
-        here; a mapper class gets ``seed=`` if it takes one) or an instance.
+        here; a mapper class gets ``seed=`` if it takes one) or an instance. The
+        mapper defaults to the contest's.
     seed : int
         The run seed: odometry and scan noise, the mapper's particles and the
         controller's random choices all flow from it.
-    time_limit_s : float
-        Contest length in simulated seconds.
+    contest : str or ContestProfile
+        The contest (``mie443-2021``, the default): its robot, its rules and its
+        default mapper (:mod:`turtlescout.rulebook`).
+    rules : ContestRules, optional
+        Other rules than the contest's (speeds, clearance, time limit, control rate):
+        the governor, the referee and the controller all play by them.
+    time_limit_s : float, optional
+        Contest length in simulated seconds (default: the rules').
     odometry_noise : str
         ``gazebo`` (default), ``none``, ``realistic`` or ``high``: see
         :mod:`turtlescout.sim.odometry`.
@@ -108,8 +115,6 @@ def play(
         Gaussian range noise of the scan, m.
     governor : str
         ``strict`` (default), ``scan`` or ``off``: see :mod:`turtlescout.robot.safety`.
-    referee : RefereeConfig, optional
-        Other contest rules (speeds, clearance).
     out : path, optional
         Write the run folder here (metrics.json, map, trajectory.csv, report.png,
         report.html). Without it nothing is written.
@@ -138,11 +143,14 @@ def play(
     InputError
         A bad world, controller, mapper or setting, before anything is played.
     """
+    profile = contest_profile(contest)
+    the_rules = _rules(profile, rules, time_limit_s)
     the_world = resolve_world(world, family, model_path, start)
+    mapper = profile.mapper if mapper is None else mapper
     config = RunConfig(
-        world=the_world, controller=controller, mapper=mapper, time_limit_s=time_limit_s,
-        odometry_noise=odometry_noise, seed=seed, scan_noise_std=scan_noise_std,
-        governor=governor, referee=referee,
+        world=the_world, controller=controller, mapper=mapper, contest=profile.name,
+        rules=the_rules, robot=profile.robot, odometry_noise=odometry_noise, seed=seed,
+        scan_noise_std=scan_noise_std, governor=governor,
     )
     check_settings(config)
     _check_play_arguments(out, observers, progress)
@@ -178,6 +186,19 @@ def play(
 
             files = write_outputs(record, out_dir, replay.data)
     return Result(record.status, record.metrics, out_dir, files, record.error, record)
+
+
+def _rules(profile: ContestProfile, rules: ContestRules | None,
+           time_limit_s: float | None) -> ContestRules:
+    """The run's rules: ``rules`` or the profile's, with ``time_limit_s`` if given."""
+    if rules is not None and not isinstance(rules, ContestRules):
+        raise InputError(f"rules: expected a ContestRules, got {type(rules).__name__}")
+    the_rules = profile.rules if rules is None else rules
+    if time_limit_s is not None:
+        check_number(time_limit_s, "time_limit_s", positive=True)
+        the_rules = replace(the_rules, time_limit_s=float(time_limit_s))
+    the_rules.check()
+    return the_rules
 
 
 def resolve_world(world: str | os.PathLike[str] | World | int, family: str | None = None,
@@ -265,20 +286,11 @@ def _check_play_arguments(out: Any, observers: Any, progress: Any) -> None:
 
 def check_settings(config: RunConfig) -> None:
     """Raise :class:`InputError` for a bad setting of ``config`` (before any work)."""
-    import math
-
     from turtlescout.sim.odometry import noise_profile
 
-    make_governor(config)
+    config.rules.check()
+    make_governor(config.rules, config.robot, config.governor)
     noise_profile(config.odometry_noise)
-    for name in ("time_limit_s", "scan_noise_std"):
-        value = getattr(config, name)
-        if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(
-                value) or value < 0 or (name == "time_limit_s" and value == 0):
-            raise InputError(f"{name}: must be a finite number "
-                             f"{'> 0' if name == 'time_limit_s' else '>= 0'}, got {value!r}")
+    check_number(config.scan_noise_std, "scan_noise_std")
     if isinstance(config.seed, bool) or not isinstance(config.seed, int) or config.seed < 0:
         raise InputError(f"seed: must be an integer >= 0, got {config.seed!r}")
-    if config.referee is not None and not isinstance(config.referee, RefereeConfig):
-        raise InputError(f"referee: expected a RefereeConfig, got "
-                         f"{type(config.referee).__name__}")

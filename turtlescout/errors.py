@@ -15,3 +15,22 @@ def input_error(source: str, where: str, problem: str) -> InputError:
     """Build an :class:`InputError` as ``source: where: problem``."""
     parts = [p for p in (source, where, problem) if p]
     return InputError(": ".join(parts))
+
+
+def check_number(value: object, name: str, *, positive: bool = False) -> float:
+    """``value`` as a float if it is a finite number (not a bool) that is ``>= 0``, or
+    ``> 0`` when ``positive``; else an :class:`InputError` such as
+    ``time_limit_s: must be a finite number > 0, got nan``."""
+    import math
+
+    bound = "> 0" if positive else ">= 0"
+    ok = isinstance(value, int | float) and not isinstance(value, bool)
+    try:
+        number = float(value) if ok else math.nan  # type: ignore[arg-type]
+    except OverflowError:  # an int too large for a float
+        number = math.nan
+    if not ok or not math.isfinite(number) or number < 0 or (positive and number == 0):
+        raise InputError(f"{name}: must be a finite number {bound}, got {value!r}"
+                         if not isinstance(value, int) or abs(value) < 10**30 else
+                         f"{name}: must be a finite number {bound}, got a huge integer")
+    return number

@@ -1,41 +1,42 @@
-"""Physical constants of the TurtleBot 2 (Kobuki base + Kinect depth "laser").
-
-These are facts a real robot knows about itself, so every layer may import them.
-Numbers follow the Kobuki and Kinect simulation models.
+"""The TurtleBot 2's numbers under their old names, for the modules not yet reading
+the run's robot description and rules (:mod:`turtlescout.descriptions`,
+:mod:`turtlescout.rulebook`). Nothing here is a number of its own: each is taken from
+those, so each is written once. New code reads the run's description instead.
 """
 
-import math
+from turtlescout.descriptions import TURTLEBOT2 as _ROBOT
+from turtlescout.rulebook import MIE443_2021 as _CONTEST
 
 # Base
-BASE_RADIUS = 0.178  # m, collision cylinder
-BASE_Z_MIN = 0.015  # m
-BASE_Z_MAX = 0.124  # m
-WHEEL_RADIUS = 0.035  # m
-WHEEL_SEPARATION = 0.230  # m
-WHEEL_TORQUE_LIMIT = 0.3  # N m
-CMD_TIMEOUT_S = 0.6  # Kobuki stops the wheels when no command arrives for this long
-ROBOT_HEIGHT = 0.42  # m, top of the Kinect mount: anything higher passes over the robot
+BASE_RADIUS = _ROBOT.base.radius
+BASE_Z_MIN = _ROBOT.base.z_min
+BASE_Z_MAX = _ROBOT.base.z_max
+WHEEL_RADIUS = _ROBOT.base.wheel_radius
+WHEEL_SEPARATION = _ROBOT.base.wheel_separation
+WHEEL_TORQUE_LIMIT = _ROBOT.base.wheel_torque_limit
+CMD_TIMEOUT_S = _ROBOT.base.cmd_timeout_s
+ROBOT_HEIGHT = _ROBOT.base.height
 
-# Depth scan (depthimage_to_laserscan on the Kinect)
-SCAN_BEAMS = 640
-SCAN_ANGLE_MIN = -0.5216  # rad, ranges[0] is the rightmost beam
-SCAN_ANGLE_MAX = 0.5243  # rad
-SCAN_ANGLE_INCREMENT = 0.0016367  # rad
-SCAN_HEIGHT = 0.28  # m above the floor
-SCAN_OFFSET_X = -0.087  # m, sensor position along the base's x axis
-SCAN_RANGE_MIN = 0.45  # m, along the optical axis
-SCAN_RANGE_MAX = 5.0  # m, along the optical axis
-SCAN_RATE_HZ = 10.0
+# Depth scan
+SCAN_BEAMS = _ROBOT.scan.beams
+SCAN_ANGLE_MIN = _ROBOT.scan.angle_min
+SCAN_ANGLE_MAX = _ROBOT.scan.angle_max
+SCAN_ANGLE_INCREMENT = _ROBOT.scan.angle_increment
+SCAN_HEIGHT = _ROBOT.scan.height
+SCAN_OFFSET_X = _ROBOT.scan.offset_x
+SCAN_RANGE_MIN = _ROBOT.scan.range_min
+SCAN_RANGE_MAX = _ROBOT.scan.range_max
+SCAN_RATE_HZ = _ROBOT.scan.rate_hz
 
-# Bumpers (Kobuki): contacts between these heights, sector by bearing
-BUMPER_Z_MIN = 0.01
-BUMPER_Z_MAX = 0.13
-BUMPER_SECTOR_EDGE = math.radians(30.0)
-BUMPER_SECTOR_LIMIT = math.radians(90.0)
+# Bumpers
+BUMPER_Z_MIN = _ROBOT.bumpers.z_min
+BUMPER_Z_MAX = _ROBOT.bumpers.z_max
+BUMPER_SECTOR_EDGE = _ROBOT.bumpers.sector_edge
+BUMPER_SECTOR_LIMIT = _ROBOT.bumpers.sector_limit
 
-# Contest rules
-MAX_SPEED = 0.25  # m/s
-NEAR_SPEED = 0.1  # m/s within NEAR_CLEARANCE of an obstacle
-NEAR_CLEARANCE = 0.3  # m, body edge to obstacle
-TIME_LIMIT_S = 900.0
-CONTROL_RATE_HZ = 10.0
+# Contest rules (2021)
+MAX_SPEED = _CONTEST.rules.max_speed
+NEAR_SPEED = _CONTEST.rules.near_speed
+NEAR_CLEARANCE = _CONTEST.rules.near_clearance
+TIME_LIMIT_S = _CONTEST.rules.time_limit_s
+CONTROL_RATE_HZ = _CONTEST.rules.control_rate_hz

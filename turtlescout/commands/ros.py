@@ -149,29 +149,29 @@ def cmd_sim(args) -> int:
 
 def cmd_drive(args) -> int:
     """Drive a ROS robot with a turtlescout controller until the time limit or Ctrl-C."""
-    from turtlescout.api import check_settings
-    from turtlescout.contest.records import RunConfig
-    from turtlescout.contest.runner import make_governor
-    from turtlescout.robot.controllers.base import ControllerInfo, load_controller
+    from dataclasses import replace
+
+    from turtlescout.contest.runner import robot_stack
+    from turtlescout.errors import check_number
+    from turtlescout.robot.controllers.base import load_controller
     from turtlescout.robot.mapping.base import make_mapper
-    from turtlescout.robot.stack import RobotStack
     from turtlescout.ros.drive_node import DriveNode
     from turtlescout.ros.graph import connect
     from turtlescout.ros.topics import TOPICS
+    from turtlescout.rulebook import DEFAULT_CONTEST
 
     with for_flag("--controller"):  # the robot's own code: loaded here, not isolated
         controller = load_controller(args.controller)
     with for_flag("--mapper"):
         mapper = make_mapper(args.mapper, seed=args.seed)
-    config = RunConfig(world=None, controller=args.controller, mapper=args.mapper,
-                       time_limit_s=args.time_limit, seed=args.seed, governor=args.governor)
-    check_settings(config)
+    contest = DEFAULT_CONTEST
+    with for_flag("--time-limit"):
+        rules = replace(contest.rules, time_limit_s=check_number(args.time_limit, "time limit",
+                                                                 positive=True))
     graph = connect(args.ros, "turtlescout_drive")  # its clock: the messages' stamps
     try:
-        info = ControllerInfo(args.seed, args.time_limit, 1.0 / tb.CONTROL_RATE_HZ,
-                              args.governor)
-        stack = RobotStack(controller, mapper, info,
-                           make_governor(config))
+        stack = robot_stack(controller, mapper, seed=args.seed, rules=rules,
+                            robot=contest.robot, governor=args.governor)
         node = DriveNode(graph, TOPICS[args.ros], stack)
         print(f"turtlescout: {args.controller} drives on {TOPICS[args.ros].scan} -> "
               f"{TOPICS[args.ros].commands[0]} (Ctrl-C to stop)", file=sys.stderr)

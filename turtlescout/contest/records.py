@@ -13,9 +13,11 @@ from typing import TYPE_CHECKING, Any, NamedTuple
 if TYPE_CHECKING:  # annotations only
     import numpy as np
 
-    from turtlescout.contest.referee import Referee, RefereeConfig
+    from turtlescout.contest.referee import Referee
     from turtlescout.contest.scoring import Scorer
+    from turtlescout.descriptions import RobotDescription
     from turtlescout.msgs import OccupancyGrid
+    from turtlescout.rulebook import ContestRules
     from turtlescout.world.model import World
 
 
@@ -35,21 +37,29 @@ class RunStatus(StrEnum):
 
 @dataclass
 class RunConfig:
-    """What to play.
+    """What to play: the world, the controller and mapper, the contest (its name, its
+    rules and its robot) and the run's settings.
 
     ``controller`` and ``mapper`` are what the caller gave: a built-in name, a
     ``module:Class`` string, a class or an instance (see :func:`turtlescout.play`).
+    ``rules`` and ``robot`` are the one source of every rule and robot number the run
+    uses: the simulator, the robot stack, the referee and the scorer read them here.
     """
 
     world: World
     controller: Any
     mapper: Any
-    time_limit_s: float
+    contest: str
+    rules: ContestRules
+    robot: RobotDescription
     odometry_noise: str = "gazebo"
     seed: int = 0
     scan_noise_std: float = 0.0
     governor: str = "strict"  # strict, scan or off
-    referee: RefereeConfig | None = None
+
+    @property
+    def time_limit_s(self) -> float:
+        return self.rules.time_limit_s
 
     @property
     def controller_name(self) -> str:

@@ -12,8 +12,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from turtlescout import turtlebot2 as tb
+from turtlescout.descriptions import RobotDescription
 from turtlescout.geometry import wrap_angle
+from turtlescout.rulebook import ContestRules
 from turtlescout.sim.simulator import TruthState
 from turtlescout.world.model import World
 from turtlescout.world.shapes import min_signed_distance
@@ -36,16 +37,8 @@ UNEXPLAINED_WINDOW_S = 30.0
 UNEXPLAINED_MOTION = 0.6  # m
 
 
-@dataclass(frozen=True)
-class RefereeConfig:
-    """Contest rules. Speeds in m/s, clearance from the body edge in m."""
-
-    max_speed: float = tb.MAX_SPEED
-    near_speed: float = tb.NEAR_SPEED
-    near_clearance: float = tb.NEAR_CLEARANCE
-    tolerance: float = 0.01
-    smoothing_s: float = 0.25
-    time_limit_s: float = tb.TIME_LIMIT_S
+SPEED_TOLERANCE = 0.01  # m/s over a limit before a speed counts as a violation
+SPEED_SMOOTHING_S = 0.25  # s: speeds are judged as means over this window
 
 
 @dataclass(frozen=True)
@@ -62,9 +55,10 @@ class Bump:
 class Referee:
     """Watches truth samples (every 50 ms) and judges them at the end."""
 
-    def __init__(self, world: World, config: RefereeConfig | None = None):
+    def __init__(self, world: World, rules: ContestRules, robot: RobotDescription):
         self.world = world
-        self.config = config or RefereeConfig()
+        self.rules = rules
+        self.robot = robot
         self._t: list[float] = []
         self._x: list[float] = []
         self._y: list[float] = []
@@ -83,7 +77,7 @@ class Referee:
             for c in s.contacts:
                 last = self._last_contact.get(c.obstacle, -math.inf)
                 # Bumps count up to the time limit, as the path and the speeds do.
-                if s.time - last > EPISODE_GAP_S and s.time <= self.config.time_limit_s + 1e-9:
+                if s.time - last > EPISODE_GAP_S and s.time <= self.rules.time_limit_s + 1e-9:
                     visible = self.world.obstacles[c.obstacle].visible
                     self.bumps.append(Bump(s.time, c.x, c.y, c.obstacle, visible))
                 self._last_contact[c.obstacle] = s.time
@@ -99,7 +93,7 @@ class Referee:
         Cheap for a recent ``start`` (it looks back one smoothing window only), so a
         caller can charge violations as they happen, as the Gymnasium reward does.
         """
-        cfg = self.config
+        rules = self.rules
         n = len(self._t)
         if start >= n:
             return 0.0
@@ -108,21 +102,21 @@ class Referee:
         t = np.asarray(self._t[lo:])
         x, y = np.asarray(self._x[lo:]), np.asarray(self._y[lo:])
         speed = self._speed(t, x, y, np.asarray(self._v[lo:]), window)
-        if speed.max() <= min(cfg.near_speed, cfg.max_speed) + cfg.tolerance:
+        if speed.max() <= min(rules.near_speed, rules.max_speed) + SPEED_TOLERANCE:
             return 0.0  # breaks neither rule
         fast, near = self._too_fast(speed, self.clearance(x, y))
         dt = np.diff(t, prepend=t[0])
-        keep = (np.arange(lo, n) >= start) & (t <= cfg.time_limit_s + 1e-9)
+        keep = (np.arange(lo, n) >= start) & (t <= rules.time_limit_s + 1e-9)
         return float(dt[(fast | near) & keep].sum())
 
     def _window(self, t: np.ndarray) -> int:
         """The smoothing window in samples, for sample times ``t``."""
         dt = np.diff(t, prepend=t[0] - (t[1] - t[0] if len(t) > 1 else 0.02))
-        return max(1, int(round(self.config.smoothing_s / float(np.median(dt)))))
+        return max(1, int(round(SPEED_SMOOTHING_S / float(np.median(dt)))))
 
     def smoothed_speed(self, v: np.ndarray | None = None, window: int | None = None
                        ) -> np.ndarray:
-        """Forward speed averaged over the trailing ``smoothing_s`` window (all samples,
+        """Forward speed averaged over the trailing :data:`SPEED_SMOOTHING_S` window (all samples,
         or the speeds ``v`` with a ``window`` in samples)."""
         if v is None:
             v = np.asarray(self._v)
@@ -137,7 +131,7 @@ class Referee:
 
     def pose_speed(self, t: np.ndarray | None = None, x: np.ndarray | None = None,
                    y: np.ndarray | None = None, window: int | None = None) -> np.ndarray:
-        """Speed from the true pose alone: the distance from the pose one ``smoothing_s``
+        """Speed from the true pose alone: the distance from the pose one :data:`SPEED_SMOOTHING_S`
         window earlier (the first pose, early on), over the time between. That is the
         mean velocity over the window, as :meth:`smoothed_speed` is of ``qvel``."""
         if t is None:
@@ -154,7 +148,7 @@ class Referee:
 
     def speed(self) -> np.ndarray:
         """The speed the rules judge, at every sample: the larger of the speed measured
-        from the true pose and the simulated velocity, each over ``smoothing_s``."""
+        from the true pose and the simulated velocity, each over :data:`SPEED_SMOOTHING_S`."""
         t = np.asarray(self._t)
         if len(t) == 0:
             return np.zeros(0)
@@ -186,8 +180,9 @@ class Referee:
             k = jumps[0]
             return (f"the true pose jumped {step[k]:.2f} m and {math.degrees(turn[k]):.0f}° "
                     f"in {dt[k]:.2f} s at t = {t[k + 1]:.2f} s")
-        solid = [ob for ob in self.world.obstacles if ob.height > tb.BASE_Z_MIN]  # not rolled over
-        depth = tb.BASE_RADIUS - min_signed_distance(solid, x, y)
+        base = self.robot.base
+        solid = [ob for ob in self.world.obstacles if ob.height > base.z_min]  # not rolled over
+        depth = base.radius - min_signed_distance(solid, x, y)
         inside = np.flatnonzero(depth > IMPOSSIBLE_PENETRATION)
         if len(inside):
             k = inside[0]
@@ -254,18 +249,17 @@ class Referee:
         sample (or at the positions ``x``, ``y``)."""
         if x is None:
             x, y = np.asarray(self._x), np.asarray(self._y)
-        return min_signed_distance(self.world.obstacles, x, y) - tb.BASE_RADIUS
+        return min_signed_distance(self.world.obstacles, x, y) - self.robot.base.radius
 
     def _too_fast(self, speed: np.ndarray, clearance: np.ndarray
                   ) -> tuple[np.ndarray, np.ndarray]:
         """Which smoothed speeds break the top-speed rule, and which the near rule."""
-        cfg = self.config
-        fast = speed > cfg.max_speed + cfg.tolerance
-        near = (speed > cfg.near_speed + cfg.tolerance) & (clearance < cfg.near_clearance)
+        rules, tol = self.rules, SPEED_TOLERANCE
+        fast = speed > rules.max_speed + tol
+        near = (speed > rules.near_speed + tol) & (clearance < rules.near_clearance)
         return fast, near
 
     def summary(self) -> dict:
-        cfg = self.config
         t = np.asarray(self._t)
         x, y = np.asarray(self._x), np.asarray(self._y)
         if len(t) == 0:
@@ -276,7 +270,7 @@ class Referee:
             }
         dt = np.diff(t, prepend=t[0] - (t[1] - t[0] if len(t) > 1 else 0.02))
         step = np.hypot(np.diff(x, prepend=x[0]), np.diff(y, prepend=y[0]))
-        before = t <= cfg.time_limit_s + 1e-9
+        before = t <= self.rules.time_limit_s + 1e-9
         speed = self.speed()
         fast, near = self._too_fast(speed, self.clearance())
         return {

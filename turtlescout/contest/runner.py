@@ -18,12 +18,12 @@ from collections.abc import Callable, Sequence
 
 import numpy as np
 
-from turtlescout import turtlebot2 as tb
 from turtlescout.contest.observers import ObserverGroup, RunObserver, StepFrame
 from turtlescout.contest.records import RunConfig, RunRecord, RunStatus, TrajectoryRow
-from turtlescout.contest.referee import Referee, RefereeConfig
+from turtlescout.contest.referee import Referee
 from turtlescout.contest.scoring import Scorer, first_time_reaching
 from turtlescout.contest.signals import StopSignals, signal_name
+from turtlescout.descriptions import RobotDescription
 from turtlescout.errors import InputError
 from turtlescout.geometry import Pose2D
 from turtlescout.msgs import Observation, Twist
@@ -31,9 +31,9 @@ from turtlescout.robot.controllers.base import Controller, ControllerInfo, contr
 from turtlescout.robot.mapping.base import Mapper, is_users
 from turtlescout.robot.safety.governor import GovernorConfig, SpeedGovernor
 from turtlescout.robot.stack import ControllerError, RobotStack
+from turtlescout.rulebook import DEFAULT_CONTEST, ContestRules
 from turtlescout.sim.simulator import SimConfig, Simulator
 
-CONTROL_PERIOD_S = 1.0 / tb.CONTROL_RATE_HZ
 # strict: assume unseen low walls anywhere (0.1 m/s); scan: trust the robot's own data
 # (up to 0.25 m/s); off: no governor. See turtlescout.robot.safety.governor.
 GOVERNOR_MODES = ("strict", "scan", "off")
@@ -67,19 +67,19 @@ class Contest:
         self.config = config
         world = config.world
         self.record = rec = RunRecord(config)
-        rules = config.referee or RefereeConfig(time_limit_s=config.time_limit_s)
-        rec.referee = Referee(world, rules)
-        rec.scorer = Scorer(world)
-        self.sim = Simulator(
-            world, SimConfig(config.odometry_noise, config.scan_noise_std, seed=config.seed)
-        )
+        rec.referee = Referee(world, config.rules, config.robot)
+        rec.scorer = Scorer(world, config.robot)
+        self.sim = Simulator(world, config.robot,
+                             SimConfig(config.odometry_noise, config.scan_noise_std,
+                                       seed=config.seed))
+        self.period_s = config.rules.control_period_s
         self.mapper = mapper
         profile = getattr(mapper, "profile", None)
         rec.mapper_profile = profile if isinstance(profile, str) else None
         self.controller = controller
         self.progress = progress
         self.watchers = ObserverGroup(list(observers))
-        self.steps_left = int(round(config.time_limit_s / CONTROL_PERIOD_S))
+        self.steps_left = int(round(config.time_limit_s / self.period_s))
         self.stack: RobotStack | None = None
         self._obs: Observation | None = None
         self._next_coverage = 0.0
@@ -89,11 +89,10 @@ class Contest:
         """Tell the observers, and reset the controller (raises :class:`ControllerError`
         if it fails)."""
         self.watchers.on_start(self.config)
-        info = ControllerInfo(self.config.seed, self.config.time_limit_s, CONTROL_PERIOD_S,
-                              self.config.governor)
-        governor = make_governor(self.config)
+        cfg = self.config
         with self._controller_faults("reset()"):
-            self.stack = RobotStack(self.controller, self.mapper, info, governor)
+            self.stack = robot_stack(self.controller, self.mapper, seed=cfg.seed,
+                                     rules=cfg.rules, robot=cfg.robot, governor=cfg.governor)
 
     @property
     def time_up(self) -> bool:
@@ -156,7 +155,7 @@ class Contest:
                       tuple(bumps[self._bumps_seen:]))
         )
         self._bumps_seen = len(bumps)
-        rec.referee.observe(sim.advance(CONTROL_PERIOD_S))
+        rec.referee.observe(sim.advance(self.period_s))
         self.steps_left -= 1
         return cmd
 
@@ -167,9 +166,9 @@ class Contest:
         rec.coverage_t.append(sim.time)
         rec.coverage.append(rec.scorer.coverage(self.mapper.grid()))
         sim.command(Twist())
-        for _ in range(int(round(AFTER_LIMIT_S / CONTROL_PERIOD_S))):
+        for _ in range(int(round(AFTER_LIMIT_S / self.period_s))):
             sim.command(Twist())
-            rec.referee.observe(sim.advance(CONTROL_PERIOD_S))
+            rec.referee.observe(sim.advance(self.period_s))
 
     def finish(self, status: RunStatus, error: str | None = None,
                trace: str | None = None) -> RunRecord:
@@ -179,7 +178,7 @@ class Contest:
         if status != RunStatus.COMPLETED:
             sim.command(Twist())
             with _ignore_interrupt():
-                rec.referee.observe(sim.advance(CONTROL_PERIOD_S))
+                rec.referee.observe(sim.advance(self.period_s))
         tampering = rec.referee.tampering()
         if tampering is not None and status in (RunStatus.COMPLETED, RunStatus.CONTROLLER_ERROR):
             rec.status = RunStatus.TAMPERED
@@ -258,31 +257,45 @@ def check_governor(mode: str) -> None:
                          f"(expected {', '.join(GOVERNOR_MODES)})")
 
 
-def check_time_limit(value, name: str = "time_limit_s") -> None:
+def check_time_limit(value, name: str = "time_limit_s",
+                     control_period_s: float = DEFAULT_CONTEST.rules.control_period_s) -> None:
     """Raise :class:`InputError` for a time limit shorter than one control period.
 
-    A contest is played in control periods of 0.1 s; a shorter one would have no
-    step, and the referee no sample before its end. Other bad values (not a number,
+    A contest is played in control periods (2021: 0.1 s); a shorter one would have
+    no step, and the referee no sample before its end. Other bad values (not a number,
     not > 0) are :func:`turtlescout.api.check_settings`' to refuse.
     """
     if (isinstance(value, int | float) and not isinstance(value, bool)
-            and 0 < value < CONTROL_PERIOD_S - 1e-12):
+            and 0 < value < control_period_s - 1e-12):
         raise InputError(f"{name}: must be at least one control period "
-                         f"({CONTROL_PERIOD_S:g} s), got {value:g}")
+                         f"({control_period_s:g} s), got {value:g}")
 
 
-def make_governor(config: RunConfig) -> SpeedGovernor | bool:
-    """The speed governor of a run, from ``config.governor``.
+def make_governor(rules: ContestRules, robot: RobotDescription,
+                  mode: str) -> SpeedGovernor | bool:
+    """The speed governor of ``mode`` (:data:`GOVERNOR_MODES`) for ``rules`` and
+    ``robot``; False for ``off``.
 
     Raises :class:`InputError` for an unknown mode, or a time limit it cannot govern
     (shorter than one control period: :func:`check_time_limit`).
     """
-    check_governor(config.governor)
-    check_time_limit(config.time_limit_s)
-    if config.governor == "off":
+    check_governor(mode)
+    check_time_limit(rules.time_limit_s, control_period_s=rules.control_period_s)
+    if mode == "off":
         return False
-    return SpeedGovernor(GovernorConfig(time_limit_s=config.time_limit_s,
-                                        hidden_low_walls=config.governor == "strict"))
+    return SpeedGovernor(rules, robot, GovernorConfig(hidden_low_walls=mode == "strict"))
+
+
+def robot_stack(controller: Controller | None, mapper: Mapper, *, seed: int,
+                rules: ContestRules, robot: RobotDescription, governor: str) -> RobotStack:
+    """The robot stack of a run: ``controller`` reset with the run's
+    :class:`ControllerInfo`, ``mapper``, and the governor of mode ``governor``. A
+    contest builds its stack here, and so does ``ros drive`` for a real robot.
+
+    Raises :class:`ControllerError` if the controller's ``reset`` fails.
+    """
+    info = ControllerInfo(seed, rules, robot, governor)
+    return RobotStack(controller, mapper, info, make_governor(rules, robot, governor))
 
 
 def _best_trajectory(mapper, start: Pose2D) -> np.ndarray | None:
@@ -350,6 +363,8 @@ def compute_metrics(rec: RunRecord) -> dict:
         "status": str(rec.status),
         "world": cfg.world.source or cfg.world.name,
         "world_name": cfg.world.name,
+        "contest": cfg.contest,
+        "robot": cfg.robot.name,
         "controller": cfg.controller_name,
         "mapper": cfg.mapper_name,
         "mapper_profile": rec.mapper_profile,

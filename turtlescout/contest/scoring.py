@@ -14,8 +14,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import ndimage
 
+from turtlescout.descriptions import RobotDescription
 from turtlescout.msgs import OccupancyGrid
-from turtlescout.turtlebot2 import BASE_RADIUS, SCAN_RANGE_MAX
 from turtlescout.world.model import World
 from turtlescout.world.raster import TruthRaster
 from turtlescout.world.visibility import UNENCLOSED_MARGIN, explorable_area_m2, explorable_mask
@@ -48,10 +48,11 @@ class Scorer:
     ----------
     world : World
         The arena; ``world.start`` places the robot's map frame in the world.
+    robot : RobotDescription
+        The robot: its radius and scan range decide what is explorable
+        (:func:`~turtlescout.world.visibility.explorable_mask`).
     resolution : float
         Cell size (m) of the truth raster the metrics are evaluated on.
-    robot_radius, scan_range : float
-        Passed to :func:`~turtlescout.world.visibility.explorable_mask`.
 
     Attributes
     ----------
@@ -76,17 +77,16 @@ class Scorer:
     def __init__(
         self,
         world: World,
+        robot: RobotDescription,
         resolution: float = 0.05,
-        *,
-        robot_radius: float = BASE_RADIUS,
-        scan_range: float = SCAN_RANGE_MAX,
     ) -> None:
         self.world = world
+        self.robot = robot
         self.resolution = resolution
         self.raster = TruthRaster.from_world(world, resolution, margin=RASTER_MARGIN)
         self.enclosed = self.raster.enclosed()
         self.explorable = explorable_mask(
-            self.raster, robot_radius=robot_radius, scan_range=scan_range
+            self.raster, robot_radius=robot.base.radius, scan_range=robot.scan.range_max
         )
         self.explorable_m2 = explorable_area_m2(self.explorable, resolution)
         self.n_explorable = int(np.count_nonzero(self.explorable))

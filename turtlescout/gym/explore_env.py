@@ -15,24 +15,30 @@ import gymnasium
 import numpy as np
 from gymnasium import spaces
 
-from turtlescout import turtlebot2 as tb
 from turtlescout.api import check_settings, resolve_world
 from turtlescout.contest.records import RunConfig, RunStatus
-from turtlescout.contest.runner import CONTROL_PERIOD_S, Contest
+from turtlescout.contest.runner import Contest
 from turtlescout.contest.scoring import OCCUPIED_MIN
-from turtlescout.errors import InputError
+from turtlescout.descriptions import ScanSpec
+from turtlescout.errors import InputError, check_number
 from turtlescout.geometry import Pose2D
 from turtlescout.msgs import Observation, OccupancyGrid, Twist
 from turtlescout.robot.mapping.base import MAPPERS, make_mapper
+from turtlescout.rulebook import DEFAULT_CONTEST, ContestProfile, contest_profile
 
 MAX_ANGULAR = 1.0  # rad/s, the action's turn-rate bound
-# Ranges are measured along the beam; the Kinect limits depth along the optical axis,
-# so the edge beams reach range_max / cos(angle).
-SCAN_HIGH = tb.SCAN_RANGE_MAX / math.cos(max(abs(tb.SCAN_ANGLE_MIN), abs(tb.SCAN_ANGLE_MAX)))
 ODOM_POSITION_LIMIT = 100.0  # m
 ODOM_LINEAR_LIMIT = 1.0  # m/s
 ODOM_ANGULAR_LIMIT = 2.0 * math.pi  # rad/s
 UNKNOWN, FREE, OCCUPIED = -1, 0, 1
+
+
+def scan_high(spec: ScanSpec) -> float:
+    """The longest range ``spec`` reports: a depth camera limits depth along its optical
+    axis, so its edge beams reach ``range_max / cos(angle)``; a lidar, ``range_max``."""
+    if not spec.depth_camera:
+        return spec.range_max
+    return spec.range_max / math.cos(max(abs(spec.angle_min), abs(spec.angle_max)))
 AGENT = "gym-agent"  # what the run's metrics name as the controller
 
 
@@ -140,7 +146,8 @@ class ExploreEnv(gymnasium.Env):
         world: Any = 0,
         family: str | None = None,
         mapper: Any = "odometry",
-        time_limit_s: float = tb.TIME_LIMIT_S,
+        time_limit_s: float | None = None,
+        contest: str | ContestProfile = DEFAULT_CONTEST.name,
         odometry_noise: str = "gazebo",
         governor: str = "strict",
         map_crop_cells: int = 64,
@@ -154,42 +161,42 @@ class ExploreEnv(gymnasium.Env):
             raise InputError(f"render_mode: expected None or 'rgb_array', got {render_mode!r}")
         if not isinstance(mapper, str | type):
             raise InputError("mapper: give a name or a class: every episode needs a fresh one")
+        profile = contest_profile(contest)
+        rules = profile.rules
+        if time_limit_s is not None:
+            rules = dataclasses.replace(
+                rules, time_limit_s=check_number(time_limit_s, "time_limit_s", positive=True))
         self.world = resolve_world(world, family)
         self._config = RunConfig(world=self.world, controller=AGENT, mapper=mapper,
-                                 time_limit_s=time_limit_s, odometry_noise=odometry_noise,
-                                 governor=governor)
+                                 contest=profile.name, rules=rules, robot=profile.robot,
+                                 odometry_noise=odometry_noise, governor=governor)
         check_settings(self._config)
         if not (isinstance(mapper, str) and mapper in MAPPERS):
             make_mapper(mapper)  # fail now on an unknown mapper or a bad class
-        if time_limit_s < CONTROL_PERIOD_S:
-            raise InputError(f"time_limit_s: at least one step ({CONTROL_PERIOD_S} s), "
-                             f"got {time_limit_s!r}")
         if isinstance(map_crop_cells, bool) or not isinstance(map_crop_cells, int) or \
                 map_crop_cells < 1:
             raise InputError(f"map_crop_cells: an integer >= 1, got {map_crop_cells!r}")
-        for name, value in (("map_crop_resolution", map_crop_resolution),
-                            ("collision_penalty", collision_penalty),
+        check_number(map_crop_resolution, "map_crop_resolution", positive=True)
+        for name, value in (("collision_penalty", collision_penalty),
                             ("low_wall_bump_penalty", low_wall_bump_penalty),
                             ("violation_penalty", violation_penalty)):
-            if isinstance(value, bool) or not isinstance(value, int | float) or \
-                    not math.isfinite(value) or value < 0 or \
-                    (name == "map_crop_resolution" and value == 0):
-                bound = "> 0" if name == "map_crop_resolution" else ">= 0"
-                raise InputError(f"{name}: a finite number {bound}, got {value!r}")
+            check_number(value, name)
         self.render_mode = render_mode
         self.collision_penalty = float(collision_penalty)
         self.low_wall_bump_penalty = float(low_wall_bump_penalty)
         self.violation_penalty = float(violation_penalty)
-        self.episode_steps = int(round(time_limit_s / CONTROL_PERIOD_S))
+        self.episode_steps = int(round(rules.time_limit_s / rules.control_period_s))
+        self._scan = profile.robot.scan
+        self._scan_high = scan_high(self._scan)
         self._crop = MapCrop(map_crop_cells, float(map_crop_resolution))
 
         self.action_space = spaces.Box(
-            np.array([-tb.MAX_SPEED, -MAX_ANGULAR], dtype=np.float32),
-            np.array([tb.MAX_SPEED, MAX_ANGULAR], dtype=np.float32), dtype=np.float32)
+            np.array([-rules.max_speed, -MAX_ANGULAR], dtype=np.float32),
+            np.array([rules.max_speed, MAX_ANGULAR], dtype=np.float32), dtype=np.float32)
         self._odom_high = np.array([ODOM_POSITION_LIMIT, ODOM_POSITION_LIMIT, math.pi,
                                     ODOM_LINEAR_LIMIT, ODOM_ANGULAR_LIMIT], dtype=np.float32)
         self.observation_space = spaces.Dict({
-            "scan": spaces.Box(0.0, SCAN_HIGH, (tb.SCAN_BEAMS,), dtype=np.float32),
+            "scan": spaces.Box(0.0, self._scan_high, (self._scan.beams,), dtype=np.float32),
             "bumpers": spaces.MultiBinary(3),
             "odometry": spaces.Box(-self._odom_high, self._odom_high, dtype=np.float32),
             "map": spaces.Box(UNKNOWN, OCCUPIED, (map_crop_cells, map_crop_cells),
@@ -288,11 +295,12 @@ class ExploreEnv(gymnasium.Env):
 
     # -- helpers ---------------------------------------------------------------
     def _observation(self, obs: Observation) -> dict[str, np.ndarray]:
-        scan = np.zeros(tb.SCAN_BEAMS, dtype=np.float32)
+        beams = self._scan.beams
+        scan = np.zeros(beams, dtype=np.float32)
         if obs.scan is not None:
-            ranges = np.asarray(obs.scan.ranges, dtype=np.float32)[:tb.SCAN_BEAMS]
+            ranges = np.asarray(obs.scan.ranges, dtype=np.float32)[:beams]
             scan[:len(ranges)] = np.nan_to_num(ranges, nan=0.0, posinf=0.0, neginf=0.0)
-            np.clip(scan, 0.0, SCAN_HIGH, out=scan)
+            np.clip(scan, 0.0, self._scan_high, out=scan)
         b = obs.bumpers
         pressed = [b.left, b.center, b.right]
         for ev in b.events:

@@ -20,7 +20,7 @@ from turtlescout.robot.controllers.base import (
 from turtlescout.robot.controllers.isolated import ControllerFailed
 from turtlescout.robot.mapping.base import Mapper, is_users
 from turtlescout.robot.mapping.isolated import MapperFailed
-from turtlescout.robot.safety.governor import GovernorConfig, SpeedGovernor
+from turtlescout.robot.safety.governor import SpeedGovernor
 
 
 class ControllerError(Exception):
@@ -51,7 +51,7 @@ class StepResult:
 class RobotStack:
     """Mapper + controller + speed governor, stepped at the control rate.
 
-    ``governor=None`` builds the default governor for ``info.time_limit_s``;
+    ``governor=None`` builds the default governor for ``info``'s rules and robot;
     pass ``governor=False`` to drive without one. ``controller=None`` makes a stack
     whose commands come from outside (through :meth:`govern`).
     """
@@ -68,7 +68,7 @@ class RobotStack:
         self._users_mapper = is_users(mapper)  # its exceptions are the user's fault
         self.info = info
         if governor is None or governor is True:
-            governor = SpeedGovernor(GovernorConfig(time_limit_s=info.time_limit_s))
+            governor = SpeedGovernor(info.rules, info.robot)
         self.governor: SpeedGovernor | None = governor or None
         if controller is not None:
             try:

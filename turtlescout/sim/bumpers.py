@@ -1,23 +1,24 @@
-"""Kobuki bumper semantics: which bumper a contact presses."""
+"""Bumper semantics: which bumper a contact presses."""
 
 from __future__ import annotations
 
-from turtlescout import turtlebot2 as tb
+from turtlescout.descriptions import BumperSpec
 from turtlescout.geometry import wrap_angle
 from turtlescout.msgs import Bumper
 
 
-def bumper_for_bearing(bearing: float) -> Bumper | None:
+def bumper_for_bearing(bearing: float, spec: BumperSpec) -> Bumper | None:
     """The bumper pressed by a contact at ``bearing`` (rad, robot frame, left positive).
 
-    LEFT for (30°, 90°], CENTER for [-30°, 30°], RIGHT for [-90°, -30°);
-    contacts behind the robot press nothing.
+    LEFT for (edge, limit], CENTER for [-edge, edge], RIGHT for [-limit, -edge)
+    (the Kobuki's: 30° and 90°); contacts behind the robot press nothing.
     """
     b = wrap_angle(bearing)
-    if -tb.BUMPER_SECTOR_EDGE <= b <= tb.BUMPER_SECTOR_EDGE:
+    edge, limit = spec.sector_edge, spec.sector_limit
+    if -edge <= b <= edge:
         return Bumper.CENTER
-    if tb.BUMPER_SECTOR_EDGE < b <= tb.BUMPER_SECTOR_LIMIT:
+    if edge < b <= limit:
         return Bumper.LEFT
-    if -tb.BUMPER_SECTOR_LIMIT <= b < -tb.BUMPER_SECTOR_EDGE:
+    if -limit <= b < -edge:
         return Bumper.RIGHT
     return None

@@ -1,17 +1,14 @@
-"""Build the MuJoCo model (MJCF) of a TurtleBot 2 in an arena."""
+"""Build the MuJoCo model (MJCF) of a robot, from its description, in an arena."""
 
 from __future__ import annotations
 
 import math
 
-from turtlescout import turtlebot2 as tb
+from turtlescout.descriptions import RobotDescription
 from turtlescout.world.model import World
 
 TIMESTEP = 0.005  # s; Euler went unstable with light wheels, so implicitfast
-BASE_MASS = 6.0  # kg, Kobuki with plates and Kinect
 WHEEL_MASS = 0.1  # kg
-CASTER_RADIUS = 0.017  # m
-CASTER_OFFSET = 0.115  # m, front and back of the base centre
 WHEEL_KV = 0.5  # N m per rad/s of wheel speed error, saturating at the torque limit
 WHEEL_FRICTION = 1.0
 
@@ -44,13 +41,16 @@ def _obstacle_geoms(world: World) -> list[str]:
     return geoms
 
 
-def build_mjcf(world: World) -> str:
-    """The MJCF text of the arena with the robot at its start pose."""
+def build_mjcf(world: World, robot: RobotDescription) -> str:
+    """The MJCF text of the arena with ``robot`` at its start pose."""
     s = world.start
-    base_half = 0.5 * (tb.BASE_Z_MAX - tb.BASE_Z_MIN)
-    base_z = 0.5 * (tb.BASE_Z_MAX + tb.BASE_Z_MIN)
-    wy = 0.5 * tb.WHEEL_SEPARATION
-    r = tb.WHEEL_RADIUS
+    base, scan = robot.base, robot.scan
+    base_half = 0.5 * (base.z_max - base.z_min)
+    base_z = 0.5 * (base.z_max + base.z_min)
+    wy = 0.5 * base.wheel_separation
+    r = base.wheel_radius
+    caster_r, caster_x = base.caster_radius, base.caster_offset
+    torque = base.wheel_torque_limit
     qw, qz = math.cos(0.5 * s.yaw), math.sin(0.5 * s.yaw)
     wheel_joint = 'type="hinge" axis="0 1 0" damping="0.001" armature="0.0005"'
     robot_geom = f'group="{ROBOT_GROUP}"'
@@ -66,13 +66,13 @@ def build_mjcf(world: World) -> str:
     {obstacles}
     <body name="base" pos="{s.x} {s.y} 0" quat="{qw} 0 0 {qz}">
       <freejoint name="base"/>
-      <geom name="base_body" type="cylinder" size="{tb.BASE_RADIUS} {base_half}"
-            pos="0 0 {base_z}" mass="{BASE_MASS}" friction="0.3 0.005 0.0001" {OBSTACLE_BITS} {robot_geom}/>
-      <geom name="caster_front" type="sphere" size="{CASTER_RADIUS}"
-            pos="{CASTER_OFFSET} 0 {CASTER_RADIUS}" mass="0.01" condim="1" priority="1" {FLOOR_BITS} {robot_geom}/>
-      <geom name="caster_back" type="sphere" size="{CASTER_RADIUS}"
-            pos="{-CASTER_OFFSET} 0 {CASTER_RADIUS}" mass="0.01" condim="1" priority="1" {FLOOR_BITS} {robot_geom}/>
-      <geom name="kinect" type="box" size="0.03 0.13 0.02" pos="{tb.SCAN_OFFSET_X} 0 {tb.SCAN_HEIGHT}"
+      <geom name="base_body" type="cylinder" size="{base.radius} {base_half}"
+            pos="0 0 {base_z}" mass="{base.mass}" friction="0.3 0.005 0.0001" {OBSTACLE_BITS} {robot_geom}/>
+      <geom name="caster_front" type="sphere" size="{caster_r}"
+            pos="{caster_x} 0 {caster_r}" mass="0.01" condim="1" priority="1" {FLOOR_BITS} {robot_geom}/>
+      <geom name="caster_back" type="sphere" size="{caster_r}"
+            pos="{-caster_x} 0 {caster_r}" mass="0.01" condim="1" priority="1" {FLOOR_BITS} {robot_geom}/>
+      <geom name="kinect" type="box" size="0.03 0.13 0.02" pos="{scan.offset_x} 0 {scan.height}"
             contype="0" conaffinity="0" mass="0.01" {robot_geom}/>
       <body name="wheel_left" pos="0 {wy} {r}">
         <joint name="wheel_left" {wheel_joint}/>
@@ -90,9 +90,9 @@ def build_mjcf(world: World) -> str:
   </contact>
   <actuator>
     <velocity name="wheel_left" joint="wheel_left" kv="{WHEEL_KV}"
-              forcelimited="true" forcerange="{-tb.WHEEL_TORQUE_LIMIT} {tb.WHEEL_TORQUE_LIMIT}"/>
+              forcelimited="true" forcerange="{-torque} {torque}"/>
     <velocity name="wheel_right" joint="wheel_right" kv="{WHEEL_KV}"
-              forcelimited="true" forcerange="{-tb.WHEEL_TORQUE_LIMIT} {tb.WHEEL_TORQUE_LIMIT}"/>
+              forcelimited="true" forcerange="{-torque} {torque}"/>
   </actuator>
 </mujoco>
 """

@@ -13,7 +13,6 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from turtlescout import turtlebot2 as tb
 from turtlescout.errors import InputError
 from turtlescout.geometry import wrap_angle
 from turtlescout.msgs import Odometry
@@ -90,9 +89,11 @@ class OdometryModel:
     ``gazebo`` gyro, about 1e-3 rad² per metre with ``realistic`` encoder yaw.
     """
 
-    def __init__(self, profile: OdometryNoise, rng: np.random.Generator):
+    def __init__(self, profile: OdometryNoise, rng: np.random.Generator,
+                 wheel_separation: float):
         self.profile = profile
         self.rng = rng
+        self.wheel_separation = wheel_separation  # m
         common, diff = np.where(rng.random(2) < 0.5, -1.0, 1.0)
         common *= profile.radius_error
         diff *= 0.5 * profile.wheel_mismatch
@@ -129,7 +130,7 @@ class OdometryModel:
             wheels = (wheels[0] * (1.0 + slip_left), wheels[1] * (1.0 + slip_right))
         dist = 0.5 * (wheels[0] + wheels[1])
         if p.yaw == "encoders":
-            dyaw = (wheels[1] - wheels[0]) / tb.WHEEL_SEPARATION
+            dyaw = (wheels[1] - wheels[0]) / self.wheel_separation
         else:
             dyaw = true_dyaw
             if p.gyro_noise_std > 0.0:
@@ -148,7 +149,7 @@ class OdometryModel:
         turn's variance, by the profile's noise model, from the measured wheel
         increments."""
         p = self.profile
-        b, length, angle = tb.WHEEL_SEPARATION, CALIBRATION_LENGTH, CALIBRATION_ANGLE
+        b, length, angle = self.wheel_separation, CALIBRATION_LENGTH, CALIBRATION_ANGLE
         wl, wr = float(wheels[0]), float(wheels[1])
         slip = p.slip_std**2 * (wl * wl + wr * wr)  # white, per wheel
         path = abs(wl + wr) / 2.0 * length  # m², for the random walks

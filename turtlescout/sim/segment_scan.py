@@ -1,4 +1,4 @@
-"""An ideal Kinect scan of a flat world of line segments: no physics, no noise.
+"""An ideal scan of a flat world of line segments: no physics, no noise.
 
 For unit tests and timings of the mapping code, where a full MuJoCo world would only
 be slower. ``MATCHER_ROOM`` is the small furnished room that the gmapping tests and
@@ -11,7 +11,7 @@ import math
 
 import numpy as np
 
-from turtlescout import turtlebot2 as tb
+from turtlescout.descriptions import TURTLEBOT2, ScanSpec
 from turtlescout.msgs import LaserScan
 
 Segment = tuple[float, float, float, float]  # x0, y0, x1, y1
@@ -31,11 +31,13 @@ MATCHER_ROOM: tuple[Segment, ...] = tuple(
 )
 
 
-def segment_scan(pose, segments=MATCHER_ROOM, stamp: float = 0.0) -> LaserScan:
-    """The Kinect scan from base pose ``(x, y, yaw)`` (NaN outside the depth limits)."""
+def segment_scan(pose, segments=MATCHER_ROOM, stamp: float = 0.0,
+                 spec: ScanSpec = TURTLEBOT2.scan) -> LaserScan:
+    """The scan of ``spec`` (the TurtleBot 2's Kinect) from base pose ``(x, y, yaw)``
+    (NaN outside the depth limits)."""
     x, y, yaw = pose
-    sx, sy = x + tb.SCAN_OFFSET_X * math.cos(yaw), y + tb.SCAN_OFFSET_X * math.sin(yaw)
-    ang = tb.SCAN_ANGLE_MIN + tb.SCAN_ANGLE_INCREMENT * np.arange(tb.SCAN_BEAMS)
+    sx, sy = x + spec.offset_x * math.cos(yaw), y + spec.offset_x * math.sin(yaw)
+    ang = spec.angle_min + spec.angle_increment * np.arange(spec.beams)
     dx, dy = np.cos(ang + yaw), np.sin(ang + yaw)
     best = np.full(ang.size, np.inf)
     for ax, ay, bx, by in segments:
@@ -46,7 +48,7 @@ def segment_scan(pose, segments=MATCHER_ROOM, stamp: float = 0.0) -> LaserScan:
             u = ((ax - sx) * dy - (ay - sy) * dx) / den
         ok = (np.abs(den) > 1e-12) & (t > 0) & (u >= 0) & (u <= 1)
         best = np.where(ok & (t < best), t, best)
-    depth = best * np.cos(ang)
-    r = np.where((depth < tb.SCAN_RANGE_MIN) | (depth > tb.SCAN_RANGE_MAX), np.nan, best)
-    return LaserScan(stamp, tb.SCAN_ANGLE_MIN, tb.SCAN_ANGLE_MAX, tb.SCAN_ANGLE_INCREMENT,
-                     tb.SCAN_RANGE_MIN, tb.SCAN_RANGE_MAX, r)
+    depth = best * np.cos(ang) if spec.depth_camera else best
+    r = np.where((depth < spec.range_min) | (depth > spec.range_max), np.nan, best)
+    return LaserScan(stamp, spec.angle_min, spec.angle_max, spec.angle_increment,
+                     spec.range_min, spec.range_max, r, frame_id=spec.frame_id)

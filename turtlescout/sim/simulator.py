@@ -1,4 +1,4 @@
-"""The simulated TurtleBot 2: physics, sensors and ground truth for the referee."""
+"""The simulated robot: physics, sensors and ground truth for the referee."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from turtlescout import turtlebot2 as tb
+from turtlescout.descriptions import RobotDescription
 from turtlescout.geometry import Pose2D, wrap_angle
 from turtlescout.msgs import (
     Bumper,
@@ -26,7 +26,6 @@ from turtlescout.sim.scan import DepthScanner
 from turtlescout.world.model import World
 
 CHUNK_STEPS = 10  # physics steps between sensor/referee samples (50 ms)
-MAX_WHEEL_SPEED = 0.7 / tb.WHEEL_RADIUS  # rad/s, Kobuki's 0.7 m/s
 
 
 @dataclass(frozen=True)
@@ -67,19 +66,23 @@ def _yaw_of(quat) -> float:
 
 
 class Simulator:
-    """A MuJoCo world stepping a TurtleBot 2.
+    """A MuJoCo world stepping the robot of ``robot``'s description.
 
     ``command`` sets the velocity, ``advance`` steps physics, and ``scan``,
     ``bumpers`` and ``odometry`` read the robot's sensors as messages.
     ``truth`` is ground truth, for the referee only.
     """
 
-    def __init__(self, world: World, config: SimConfig | None = None):
+    def __init__(self, world: World, robot: RobotDescription, config: SimConfig | None = None):
         self.world = world
+        self.robot = robot
         self.config = config or SimConfig()
         rng = np.random.default_rng(self.config.seed)
         scan_rng, odom_rng = rng.spawn(2)
-        self.model = mujoco.MjModel.from_xml_string(build_mjcf(world))
+        base = robot.base
+        self._wheel_radius, self._half_track = base.wheel_radius, 0.5 * base.wheel_separation
+        self._max_wheel_speed = base.max_wheel_speed / base.wheel_radius  # rad/s
+        self.model = mujoco.MjModel.from_xml_string(build_mjcf(world, robot))
         self.data = mujoco.MjData(self.model)
         mujoco.mj_forward(self.model, self.data)
         m = self.model
@@ -90,8 +93,9 @@ class Simulator:
             m.jnt_qposadr[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, name)]
             for name in ("wheel_left", "wheel_right")
         ]
-        self.scanner = DepthScanner(m, self.config.scan_noise_std, scan_rng)
-        self.odom = OdometryModel(noise_profile(self.config.odometry_noise), odom_rng)
+        self.scanner = DepthScanner(m, robot.scan, self.config.scan_noise_std, scan_rng)
+        self.odom = OdometryModel(noise_profile(self.config.odometry_noise), odom_rng,
+                                  base.wheel_separation)
         self._last_cmd_time = -math.inf
         self._wheel_target = np.zeros(2)
         self._wheel_angles = self._read_wheels()
@@ -106,11 +110,13 @@ class Simulator:
 
     # -- commands -------------------------------------------------------------
     def command(self, twist: Twist) -> None:
-        """Send a velocity command; the base stops if none arrives for 0.6 s."""
-        half = 0.5 * tb.WHEEL_SEPARATION
-        left = (twist.linear_x - half * twist.angular_z) / tb.WHEEL_RADIUS
-        right = (twist.linear_x + half * twist.angular_z) / tb.WHEEL_RADIUS
-        self._wheel_target = np.clip([left, right], -MAX_WHEEL_SPEED, MAX_WHEEL_SPEED)
+        """Send a velocity command; the base stops if none arrives for its command
+        timeout (the Kobuki's: 0.6 s)."""
+        half, r = self._half_track, self._wheel_radius
+        left = (twist.linear_x - half * twist.angular_z) / r
+        right = (twist.linear_x + half * twist.angular_z) / r
+        limit = self._max_wheel_speed
+        self._wheel_target = np.clip([left, right], -limit, limit)
         self._last_cmd_time = self.time
 
     # -- physics ---------------------------------------------------------------
@@ -120,7 +126,7 @@ class Simulator:
         n_chunks = max(1, round(duration / chunk_dt))
         samples = []
         for _ in range(n_chunks):
-            if self.time - self._last_cmd_time > tb.CMD_TIMEOUT_S:
+            if self.time - self._last_cmd_time > self.robot.base.cmd_timeout_s:
                 self._wheel_target = np.zeros(2)
             self.data.ctrl[:] = self._wheel_target
             mujoco.mj_step(self.model, self.data, nstep=CHUNK_STEPS)
@@ -136,8 +142,8 @@ class Simulator:
         x, y = float(d.qpos[0]), float(d.qpos[1])
         yaw = _yaw_of(d.qpos[3:7].tolist())  # (plain floats: a few times faster here)
         wheels = self._read_wheels()
-        d_left = (wheels[0] - self._wheel_angles[0]) * tb.WHEEL_RADIUS
-        d_right = (wheels[1] - self._wheel_angles[1]) * tb.WHEEL_RADIUS
+        d_left = (wheels[0] - self._wheel_angles[0]) * self._wheel_radius
+        d_right = (wheels[1] - self._wheel_angles[1]) * self._wheel_radius
         self._wheel_angles = wheels
         true_dyaw = wrap_angle(yaw - self._yaw)
         self._yaw = yaw
@@ -167,10 +173,11 @@ class Simulator:
 
     def _update_bumpers(self, x: float, y: float, yaw: float) -> None:
         pressed = set()
+        spec = self.robot.bumpers
         for c in self._contacts:
-            if tb.BUMPER_Z_MIN <= c.z <= tb.BUMPER_Z_MAX:
+            if spec.z_min <= c.z <= spec.z_max:
                 bearing = math.atan2(c.y - y, c.x - x) - yaw
-                bumper = bumper_for_bearing(bearing)
+                bumper = bumper_for_bearing(bearing, spec)
                 if bumper is not None:
                     pressed.add(bumper)
         for b in Bumper:

@@ -7,21 +7,41 @@ import numbers
 from dataclasses import dataclass
 from typing import Protocol, runtime_checkable
 
+from turtlescout.descriptions import RobotDescription
 from turtlescout.errors import InputError
 from turtlescout.msgs import Observation, Twist
 from turtlescout.robot.specs import import_class
+from turtlescout.rulebook import DEFAULT_CONTEST, ContestProfile, ContestRules
 
 
 @dataclass(frozen=True)
 class ControllerInfo:
-    """Handed to ``Controller.reset`` before the first step."""
+    """Handed to ``Controller.reset`` before the first step: the run's seed, its rules
+    (speeds, clearance, time limit, control rate), the robot's description and the
+    speed governor's mode (``strict``, ``scan`` or ``off``: what speeds the base will
+    really get, so that a planner can estimate travel times with them)."""
 
     seed: int
-    time_limit_s: float
-    control_period_s: float = 0.1
-    # The speed governor's mode ("strict", "scan" or "off"): what speeds the base will
-    # really get, so that a planner can estimate travel times with them.
+    rules: ContestRules
+    robot: RobotDescription
     governor: str = "strict"
+
+    @property
+    def time_limit_s(self) -> float:
+        """The contest's length, simulated s."""
+        return self.rules.time_limit_s
+
+    @property
+    def control_period_s(self) -> float:
+        """Simulated s between two ``step`` calls."""
+        return self.rules.control_period_s
+
+    @classmethod
+    def for_contest(cls, contest: ContestProfile = DEFAULT_CONTEST, seed: int = 0,
+                    governor: str = "strict") -> ControllerInfo:
+        """The info of a run of ``contest`` as its profile has it (for a controller
+        made outside a run, as in a test)."""
+        return cls(seed, contest.rules, contest.robot, governor)
 
 
 @runtime_checkable

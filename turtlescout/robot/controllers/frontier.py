@@ -160,7 +160,7 @@ class Frontier:
 
     def __init__(self, params: FrontierParams | None = None):
         self.params = params or FrontierParams()
-        self.reset(ControllerInfo(seed=0, time_limit_s=tb.TIME_LIMIT_S))
+        self.reset(ControllerInfo.for_contest())
 
     def reset(self, info: ControllerInfo) -> None:
         self.info = info

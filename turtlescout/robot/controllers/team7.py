@@ -252,7 +252,7 @@ class Team7:
 
     def __init__(self, params: Team7Params | None = None):
         self.params = params or Team7Params()
-        self.reset(ControllerInfo(seed=0, time_limit_s=900.0))
+        self.reset(ControllerInfo.for_contest())
 
     def reset(self, info: ControllerInfo) -> None:
         p = self.params

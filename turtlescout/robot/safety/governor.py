@@ -1,8 +1,9 @@
 """The speed governor: every controller's command passes through it.
 
-It keeps the contest's speed rules using only the robot's own data:
+It keeps the contest's speed rules (the run's :class:`~turtlescout.rulebook.ContestRules`)
+using only the robot's own data:
 
-* linear speed at most ``max_speed`` (0.25 m/s);
+* linear speed at most ``max_speed`` (2021: 0.25 m/s);
 * at most ``near_speed`` (0.1 m/s) while anything is within ``near_clearance``
   (0.3 m) plus ``margin`` of the body edge. "Anything" is what the scan shows now,
   occupied or still unknown cells of the robot's map around its estimated pose (the
@@ -28,67 +29,66 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from turtlescout import turtlebot2 as tb
+from turtlescout.descriptions import TURTLEBOT2, RobotDescription
 from turtlescout.msgs import Observation, OccupancyGrid, Twist
 from turtlescout.robot.body import BUMPER_BEARING, bump_point, pressed_bumpers
+from turtlescout.rulebook import ContestRules
 
 # A remembered bump point lies 2 cm beyond the body edge, about where the face that
-# pressed the bumper is (the near check measures from the body edge). The frontier
-# explorer marks its bump walls 1 cm farther out; nothing records why they differ.
-BUMP_RADIUS = tb.BASE_RADIUS + 0.02
+# pressed the bumper is (the near check measures from the body edge).
+BUMP_BEYOND_EDGE_M = 0.02
 
 
 @dataclass(frozen=True)
 class GovernorConfig:
-    """Speed rules (m/s), distances from the body edge (m) and the time limit (s)."""
+    """The governor's own settings (the rules themselves are the run's): the margin
+    (m) added to the near-obstacle clearance, the bump points kept, and whether unseen
+    low walls are assumed anywhere (see the module doc)."""
 
-    max_speed: float = tb.MAX_SPEED
-    near_speed: float = tb.NEAR_SPEED
-    near_clearance: float = tb.NEAR_CLEARANCE
-    margin: float = 0.12
-    time_limit_s: float = tb.TIME_LIMIT_S
+    margin: float = 0.12  # braking, the referee's speed smoothing, small pose errors
     bump_memory: int = 200  # bump points kept, oldest dropped first
-    hidden_low_walls: bool = True  # assume unseen low walls anywhere (see the module doc)
-
-    @property
-    def near_distance(self) -> float:
-        return self.near_clearance + self.margin
+    hidden_low_walls: bool = True
 
 
 class SpeedGovernor:
-    """Clamps commands to the speed rules; see the module docstring."""
+    """Clamps commands to ``rules`` for ``robot``; see the module docstring."""
 
-    def __init__(self, config: GovernorConfig | None = None):
+    def __init__(self, rules: ContestRules, robot: RobotDescription,
+                 config: GovernorConfig | None = None):
+        self.rules = rules
+        self.robot = robot
         self.config = config or GovernorConfig()
+        self.near_distance = rules.near_clearance + self.config.margin  # from the body edge
         self.bumps: list[tuple[float, float]] = []  # map-frame points where a bumper was hit
 
     def filter(self, cmd: Twist, obs: Observation) -> Twist:
         """``cmd`` within the speed rules for ``obs``."""
-        cfg = self.config
+        cfg, rules = self.config, self.rules
         self._remember_bumps(obs)
-        if obs.time >= cfg.time_limit_s - 1e-9:
+        if obs.time >= rules.time_limit_s - 1e-9:
             return Twist(0.0, 0.0)
         # strict: near everywhere, no need to look
         near = cfg.hidden_low_walls or self.obstacle_near(obs)
-        limit = cfg.near_speed if near else cfg.max_speed
+        limit = rules.near_speed if near else rules.max_speed
         linear = min(max(cmd.linear_x, -limit), limit)
         return Twist(linear, cmd.angular_z)
 
     # -- what counts as near ----------------------------------------------------
     def obstacle_near(self, obs: Observation) -> bool:
         """Whether the scan, the map around the pose or a bump point is near the body."""
-        d = self.config.near_distance
-        if obs.scan is not None and scan_clearance(obs.scan) < d:
+        d, robot = self.near_distance, self.robot
+        radius = robot.base.radius
+        if obs.scan is not None and scan_clearance(obs.scan, robot) < d:
             return True
         pose = obs.best_pose()
         if obs.map is not None:
-            if map_clearance(obs.map, pose.x, pose.y, d) < d:
+            if map_clearance(obs.map, pose.x, pose.y, d, radius) < d:
                 return True
-            if map_clearance(obs.map, pose.x, pose.y, d, OccupancyGrid.UNKNOWN) < d:
+            if map_clearance(obs.map, pose.x, pose.y, d, radius, OccupancyGrid.UNKNOWN) < d:
                 return True
         if self.bumps:
             pts = np.asarray(self.bumps)
-            if (np.hypot(pts[:, 0] - pose.x, pts[:, 1] - pose.y) - tb.BASE_RADIUS).min() < d:
+            if (np.hypot(pts[:, 0] - pose.x, pts[:, 1] - pose.y) - radius).min() < d:
                 return True
         return False
 
@@ -97,17 +97,19 @@ class SpeedGovernor:
             return
         x, y, yaw = obs.best_pose().as_tuple()
         for bumper in pressed_bumpers(obs.bumpers):
-            self.bumps.append(bump_point(x, y, yaw + BUMPER_BEARING[bumper], BUMP_RADIUS))
+            self.bumps.append(bump_point(x, y, yaw + BUMPER_BEARING[bumper],
+                                         self.robot.base.radius + BUMP_BEYOND_EDGE_M))
         del self.bumps[: max(0, len(self.bumps) - self.config.bump_memory)]
 
 
 NEAR_FIELD_EDGE = 0.6  # m of depth: a NaN run next to a beam this near is too near to see
 
 
-def scan_clearance(scan) -> float:
-    """Body-edge clearance of the nearest scan point, counting the near-field blind zone.
+def scan_clearance(scan, robot: RobotDescription = TURTLEBOT2) -> float:
+    """Body-edge clearance of the nearest scan point of ``robot``, counting the
+    near-field blind zone.
 
-    NaN beams are too near (under 0.45 m depth) or too far. A run of NaN beams next
+    NaN beams are too near (the Kinect: under 0.45 m depth) or too far. A run of NaN beams next
     to a valid beam under ``NEAR_FIELD_EDGE`` of depth, or a scan with no valid beam
     at all, is read as an obstacle in the blind zone: clearance 0.
     """
@@ -122,18 +124,20 @@ def scan_clearance(scan) -> float:
         neighbours = np.where(ok[edges], edges, edges + 1)
         if (depth[neighbours] < NEAR_FIELD_EDGE).any():
             return 0.0
-    px = tb.SCAN_OFFSET_X + r[ok] * np.cos(a[ok])
+    px = robot.scan.offset_x + r[ok] * np.cos(a[ok])
     py = r[ok] * np.sin(a[ok])
-    return float(np.hypot(px, py).min() - tb.BASE_RADIUS)
+    return float(np.hypot(px, py).min() - robot.base.radius)
 
 
 def map_clearance(
-    grid: OccupancyGrid, x: float, y: float, within: float, value: int = OccupancyGrid.OCCUPIED
+    grid: OccupancyGrid, x: float, y: float, within: float, radius: float,
+    value: int = OccupancyGrid.OCCUPIED,
 ) -> float:
-    """Body-edge clearance of the nearest map cell holding ``value`` (occupied by
-    default), searched up to ``within``; inf when there is none."""
+    """Body-edge clearance (a body of ``radius`` at ``(x, y)``) of the nearest map cell
+    holding ``value`` (occupied by default), searched up to ``within``; inf when there
+    is none."""
     res = grid.resolution
-    reach = tb.BASE_RADIUS + within + res
+    reach = radius + within + res
     i0, j0 = grid.cell_of(x - reach, y - reach)
     i1, j1 = grid.cell_of(x + reach, y + reach)
     h, w = grid.data.shape
@@ -147,4 +151,4 @@ def map_clearance(
     cx = grid.origin_x + (j0 + cols + 0.5) * res
     cy = grid.origin_y + (i0 + rows + 0.5) * res
     # distance to the cell's nearest edge rather than its centre
-    return float(np.hypot(cx - x, cy - y).min() - 0.5 * res - tb.BASE_RADIUS)
+    return float(np.hypot(cx - x, cy - y).min() - 0.5 * res - radius)
