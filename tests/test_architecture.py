@@ -115,14 +115,15 @@ def test_no_import_circle_between_modules():
     assert cycle is None, " -> ".join(cycle)
 
 
-def test_run_records_import_nothing_else_of_the_package():
+def test_run_records_import_nothing_else_of_the_package_but_the_capabilities():
     code = (
         "import sys, turtlescout.contest.records\n"
         "print(sorted(m for m in sys.modules if m.startswith('turtlescout')))\n"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True).stdout
-    assert eval(out) == ["turtlescout", "turtlescout.contest", "turtlescout.contest.records"]
+    assert eval(out) == ["turtlescout", "turtlescout.contest", "turtlescout.contest.records",
+                         "turtlescout.robot", "turtlescout.robot.capabilities"]
 
 
 def _robot_modules() -> list[Path]:
@@ -169,3 +170,28 @@ def test_the_guards_would_catch_a_forbidden_import_and_a_circle(tmp_path):
     assert "turtlescout.sim.simulator.Simulator" in _imports(bad, top_level_only=True)
     assert find_cycle({"a": {"b"}, "b": {"c"}, "c": {"a"}}) == ["a", "b", "c", "a"]
     assert find_cycle({"a": {"b", "c"}, "b": {"c"}, "c": set()}) is None
+
+
+CAPABILITIES = ("label", "status", "state", "explored_at_s", "close", "wait_started",
+                "profile", "trajectory")
+
+
+def _getattr_capabilities(path: Path, root: Path = PACKAGE) -> list[str]:
+    """``getattr(x, "name", ...)`` calls in ``path`` whose name is a capability's."""
+    found = []
+    for node in ast.walk(ast.parse(path.read_text())):
+        if (isinstance(node, ast.Call) and isinstance(node.func, ast.Name)
+                and node.func.id in ("getattr", "hasattr") and len(node.args) >= 2
+                and isinstance(node.args[1], ast.Constant)
+                and node.args[1].value in CAPABILITIES):
+            found.append(f"{path.relative_to(root)}:{node.lineno} "
+                         f"{node.func.id}(..., {node.args[1].value!r})")
+    return found
+
+
+def test_optional_capabilities_are_asked_with_isinstance_never_getattr(tmp_path):
+    offenders = [hit for path in _package_modules() for hit in _getattr_capabilities(path)]
+    assert not offenders, "use turtlescout.robot.capabilities:\n" + "\n".join(offenders)
+    probe = tmp_path / "probe.py"  # and the guard sees one
+    probe.write_text('def f(c):\n    return getattr(c, "explored_at_s", None)\n')
+    assert _getattr_capabilities(probe, tmp_path) == ["probe.py:2 getattr(..., 'explored_at_s')"]

@@ -81,7 +81,7 @@ def test_bad_rules_are_one_line(kwargs, message):
 
 def test_the_2021_profile_is_the_courses():
     profile = contest_profile("mie443-2021")
-    assert profile is DEFAULT_CONTEST and CONTESTS == {"mie443-2021": profile}
+    assert profile is DEFAULT_CONTEST and {"mie443-2021": profile} == CONTESTS
     assert profile.robot is TURTLEBOT2 and profile.mapper == "gmapping-plus-fast"
     rules = profile.rules
     assert (rules.max_speed, rules.near_speed, rules.near_clearance) == (0.25, 0.1, 0.3)

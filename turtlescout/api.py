@@ -12,14 +12,14 @@ from pathlib import Path
 from typing import Any
 
 from turtlescout.contest.observers import RunObserver
-from turtlescout.contest.records import RunConfig, RunRecord, RunStatus
+from turtlescout.contest.records import Metrics, RunConfig, RunRecord, RunStatus
 from turtlescout.contest.runner import Progress, make_governor, run_contest
 from turtlescout.contest.signals import StopSignals
 from turtlescout.errors import InputError, check_number
+from turtlescout.robot.capabilities import Closeable
 from turtlescout.robot.controllers.base import CONTROLLERS, DEFAULT_CONTROLLER, load_controller
 from turtlescout.robot.controllers.isolated import ControllerFailed, IsolatedController
 from turtlescout.robot.mapping.base import make_mapper
-from turtlescout.robot.mapping.isolated import IsolatedMapper
 from turtlescout.rulebook import DEFAULT_CONTEST, ContestProfile, ContestRules, contest_profile
 from turtlescout.sandbox import check_sandbox
 from turtlescout.world.model import Pose2D, World
@@ -36,9 +36,10 @@ class Result:
     ----------
     status : RunStatus
         ``completed``, ``controller-error``, ``interrupted`` or ``crashed``.
-    metrics : dict
-        What ``metrics.json`` holds: coverage, T90/T95/T99, map accuracy, speed
-        violations, collisions, low-wall bumps, path length, ...
+    metrics : Metrics
+        What ``metrics.json`` holds (each field is documented in
+        :class:`~turtlescout.contest.records.Metrics`): coverage, T90/T95/T99, map
+        accuracy, speed violations, collisions, low-wall bumps, path length, ...
     out_dir : Path or None
         The run folder, if ``out`` was given.
     files : dict of str to Path
@@ -51,7 +52,7 @@ class Result:
     """
 
     status: RunStatus
-    metrics: dict
+    metrics: Metrics
     out_dir: Path | None
     files: dict[str, Path]
     error: str | None
@@ -239,9 +240,10 @@ def _controller(spec: Any, sandbox: str = "auto"):
 
 
 def close_parts(*parts: Any) -> None:
-    """End the child processes of isolated controllers and mappers (others: nothing)."""
+    """Close each part that holds a resource (:class:`Closeable`: the child process of
+    an isolated controller or mapper)."""
     for part in parts:
-        if isinstance(part, IsolatedController | IsolatedMapper):
+        if isinstance(part, Closeable):
             part.close()
 
 

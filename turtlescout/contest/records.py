@@ -1,14 +1,17 @@
 """What a run is asked to do and what it recorded: plain data, imported by every caller.
 
-This module imports nothing else of the package, so the runner, the outputs, the
-benchmarks and the API can all share these types without an import circle.
+This module imports nothing else of the package but the declared capabilities (a
+module that imports nothing), so the runner, the outputs, the benchmarks and the API
+can all share these types without an import circle.
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
 from enum import StrEnum
-from typing import TYPE_CHECKING, Any, NamedTuple
+from typing import TYPE_CHECKING, Any, NamedTuple, NotRequired, TypedDict
+
+from turtlescout.robot.capabilities import label_of
 
 if TYPE_CHECKING:  # annotations only
     import numpy as np
@@ -74,7 +77,7 @@ def spec_name(spec: Any) -> str:
     """A readable name for a controller or mapper spec: the name, or ``module:Class``."""
     if isinstance(spec, str):
         return spec
-    if isinstance(label := getattr(spec, "label", None), str):  # e.g. "ros1 node (./contest1)"
+    if (label := label_of(spec)) is not None:  # e.g. "ros1 node (./contest1)"
         return label
     cls = spec if isinstance(spec, type) else type(spec)
     return f"{cls.__module__}:{cls.__qualname__}"
@@ -85,6 +88,65 @@ def mapper_label(metrics: dict) -> str:
     particles]``."""
     profile = metrics.get("mapper_profile")
     return f"{metrics.get('mapper')} [{profile}]" if profile else str(metrics.get("mapper"))
+
+
+class BumpRecord(TypedDict):
+    """One contact episode the referee counted: when (s) and where (world, m), which
+    obstacle (its index) and whether the scan sees it (a collision) or not (a bump)."""
+
+    t: float
+    x: float
+    y: float
+    obstacle: int
+    visible: bool
+
+
+class RefereeSummary(TypedDict):
+    """The referee's figures, from ground truth (speeds judged as in
+    :mod:`turtlescout.contest.referee`)."""
+
+    path_length_m: float  # driven within the time limit
+    max_speed_mps: float
+    speed_violation_s: float  # time over either speed rule
+    speed_violation_fast_s: float  # over the top speed
+    speed_violation_near_s: float  # over the near-obstacle speed while near one
+    visible_collisions: int  # contacts with obstacles the scan sees
+    invisible_bumps: int  # contacts with low ones it does not
+    moved_after_limit_m: float  # after the time limit (the rules ask for a stop)
+
+
+class Metrics(RefereeSummary):
+    """What ``metrics.json`` holds, field by field (the one place they are defined)."""
+
+    status: str  # a RunStatus value
+    world: str  # the world file, or the arena's name
+    world_name: str
+    contest: str  # the contest profile, e.g. mie443-2021
+    robot: str  # the robot description's name, e.g. turtlebot2
+    controller: str
+    mapper: str
+    mapper_profile: str | None  # the mapper's parameter profile, if it names one
+    odometry_noise: str
+    seed: int
+    time_limit_s: float
+    sim_time_s: float
+    wall_time_s: float
+    realtime_factor: float  # sim over wall time
+    coverage: float  # fraction of the explorable area the final map knows
+    explorable_m2: float
+    enclosed: bool  # whether obstacles close off the free space around the start
+    coverage_curve: list[list[float]]  # [t, coverage] once per simulated second
+    t90_s: float | None  # first time coverage reached 90 % (None: never)
+    t95_s: float | None
+    t99_s: float | None
+    map_accuracy: float | None  # agreement of the final map with the truth
+    governor: str
+    explored_at_s: float | None  # when the controller said it had explored the arena
+    pose_rmse_m: float | None  # of the mapper's pose estimate against the truth
+    final_pose_error_m: float | None
+    bumps: list[BumpRecord]
+    error: NotRequired[str]  # the run's error, one line
+    output_errors: NotRequired[list[str]]  # outputs that could not be written
 
 
 class TrajectoryRow(NamedTuple):
@@ -124,7 +186,7 @@ class RunRecord:
     mapper_profile: str | None = None  # the mapper's parameter profile, if it names one
     referee: Referee | None = None
     scorer: Scorer | None = None
-    metrics: dict = field(default_factory=dict)
+    metrics: Metrics | dict[str, Any] = field(default_factory=dict)  # once finished: Metrics
     explored_at_s: float | None = None  # when the controller declared the arena explored
     stop_signal: int | None = None  # the signal (SIGINT, SIGTERM, ...) that interrupted it
     # The SLAM's final best particle's trajectory (t, x, y, yaw) in the world, if any.

@@ -12,6 +12,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from turtlescout.contest.records import RefereeSummary
 from turtlescout.descriptions import RobotDescription
 from turtlescout.geometry import wrap_angle
 from turtlescout.rulebook import ContestRules
@@ -259,7 +260,7 @@ class Referee:
         near = (speed > rules.near_speed + tol) & (clearance < rules.near_clearance)
         return fast, near
 
-    def summary(self) -> dict:
+    def summary(self) -> RefereeSummary:
         t = np.asarray(self._t)
         x, y = np.asarray(self._x), np.asarray(self._y)
         if len(t) == 0:

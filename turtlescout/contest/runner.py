@@ -19,7 +19,14 @@ from collections.abc import Callable, Sequence
 import numpy as np
 
 from turtlescout.contest.observers import ObserverGroup, RunObserver, StepFrame
-from turtlescout.contest.records import RunConfig, RunRecord, RunStatus, TrajectoryRow
+from turtlescout.contest.records import (
+    BumpRecord,
+    Metrics,
+    RunConfig,
+    RunRecord,
+    RunStatus,
+    TrajectoryRow,
+)
 from turtlescout.contest.referee import Referee
 from turtlescout.contest.scoring import Scorer, first_time_reaching
 from turtlescout.contest.signals import StopSignals, signal_name
@@ -27,7 +34,14 @@ from turtlescout.descriptions import RobotDescription
 from turtlescout.errors import InputError
 from turtlescout.geometry import Pose2D
 from turtlescout.msgs import Observation, Twist
-from turtlescout.robot.controllers.base import Controller, ControllerInfo, controller_status
+from turtlescout.robot.capabilities import (
+    KeepsTrajectory,
+    Profiled,
+    ReportsExploration,
+    StartsAhead,
+    status_of,
+)
+from turtlescout.robot.controllers.base import Controller, ControllerInfo
 from turtlescout.robot.mapping.base import Mapper, is_users
 from turtlescout.robot.safety.governor import GovernorConfig, SpeedGovernor
 from turtlescout.robot.stack import ControllerError, RobotStack
@@ -74,7 +88,7 @@ class Contest:
                                        seed=config.seed))
         self.period_s = config.rules.control_period_s
         self.mapper = mapper
-        profile = getattr(mapper, "profile", None)
+        profile = mapper.profile if isinstance(mapper, Profiled) else None
         rec.mapper_profile = profile if isinstance(profile, str) else None
         self.controller = controller
         self.progress = progress
@@ -151,7 +165,7 @@ class Contest:
                     self.progress = None
         bumps = rec.referee.bumps
         self.watchers.on_step(
-            StepFrame(now, truth, obs, cmd, controller_status(self.controller), coverage,
+            StepFrame(now, truth, obs, cmd, status_of(self.controller), coverage,
                       tuple(bumps[self._bumps_seen:]))
         )
         self._bumps_seen = len(bumps)
@@ -226,9 +240,8 @@ def run_contest(
     status, error, trace = RunStatus.COMPLETED, None, None
     with stop:
         contest = Contest(config, controller, mapper, observers, progress, stop)
-        wait_started = getattr(controller, "wait_started", None)
-        if callable(wait_started):  # a controller in its own process, loading meanwhile
-            wait_started()
+        if isinstance(controller, StartsAhead):  # in its own process, loading meanwhile
+            controller.wait_started()
         try:
             contest.start()
             while not contest.time_up:
@@ -300,10 +313,10 @@ def robot_stack(controller: Controller | None, mapper: Mapper, *, seed: int,
 
 def _best_trajectory(mapper, start: Pose2D) -> np.ndarray | None:
     """The mapper's winning-particle trajectory placed in the world (None if it has none)."""
-    history = getattr(mapper, "trajectory", None)
-    if not callable(history):
+    history = mapper.trajectory() if isinstance(mapper, KeepsTrajectory) else None
+    if history is None:
         return None
-    rows = np.asarray(history(), dtype=float).reshape(-1, 4)
+    rows = np.asarray(history, dtype=float).reshape(-1, 4)
     return np.array([(t, *start.compose(Pose2D(x, y, yaw)).as_tuple())
                      for t, x, y, yaw in rows]).reshape(-1, 4)
 
@@ -326,8 +339,10 @@ def _explored_at(controller, time_limit_s: float) -> float | None:
     """When the controller says it had explored the arena: a time within the contest
     (0 to the time limit, s), else None (a negative, non-finite or later one is no
     claim a contest can record)."""
-    try:
-        value = getattr(controller, "explored_at_s", None)
+    try:  # (a property that raises makes even isinstance raise)
+        if not isinstance(controller, ReportsExploration):
+            return None
+        value = controller.explored_at_s
         if isinstance(value, bool) or not isinstance(value, numbers.Real):
             return None
         value = float(value)
@@ -348,7 +363,7 @@ def _none_if_nan(v):
     return None if v is None or (isinstance(v, float) and not math.isfinite(v)) else v
 
 
-def compute_metrics(rec: RunRecord) -> dict:
+def compute_metrics(rec: RunRecord) -> Metrics:
     """The ``metrics.json`` values of a finished run.
 
     Its settings and status, coverage and T90/T95/T99 (s), map accuracy, pose errors (m),
@@ -359,41 +374,39 @@ def compute_metrics(rec: RunRecord) -> dict:
     cov_t, cov = rec.coverage_t, rec.coverage
     final_cov = scorer.coverage(rec.final_map) if rec.final_map is not None else 0.0
     accuracy = scorer.map_accuracy(rec.final_map) if rec.final_map is not None else math.nan
-    metrics = {
-        "status": str(rec.status),
-        "world": cfg.world.source or cfg.world.name,
-        "world_name": cfg.world.name,
-        "contest": cfg.contest,
-        "robot": cfg.robot.name,
-        "controller": cfg.controller_name,
-        "mapper": cfg.mapper_name,
-        "mapper_profile": rec.mapper_profile,
-        "odometry_noise": cfg.odometry_noise,
-        "seed": cfg.seed,
-        "time_limit_s": cfg.time_limit_s,
-        "sim_time_s": round(rec.sim_time_s, 3),
-        "wall_time_s": round(rec.wall_time_s, 3),
-        "realtime_factor": round(rec.sim_time_s / rec.wall_time_s, 1) if rec.wall_time_s else 0.0,
-        "coverage": round(final_cov, 4),
-        "explorable_m2": round(scorer.explorable_m2, 3),
-        "enclosed": bool(scorer.enclosed),
-        "coverage_curve": [[round(t, 2), round(c, 4)] for t, c in zip(cov_t, cov, strict=True)],
-        "t90_s": first_time_reaching(cov_t, cov, 0.90),
-        "t95_s": first_time_reaching(cov_t, cov, 0.95),
-        "t99_s": first_time_reaching(cov_t, cov, 0.99),
-        "map_accuracy": _none_if_nan(round(accuracy, 4) if math.isfinite(accuracy) else accuracy),
-        "governor": cfg.governor,
-        "explored_at_s": None if rec.explored_at_s is None else round(rec.explored_at_s, 2),
-    }
     rmse, final = pose_errors(rec.trajectory)
-    metrics["pose_rmse_m"] = None if rmse is None else round(rmse, 4)
-    metrics["final_pose_error_m"] = None if final is None else round(final, 4)
-    metrics.update(rec.referee.summary())
-    metrics["bumps"] = [
-        {"t": round(b.time, 2), "x": round(b.x, 3), "y": round(b.y, 3), "obstacle": b.obstacle,
-         "visible": b.visible}
-        for b in rec.referee.bumps
-    ]
+    metrics = Metrics(
+        status=str(rec.status),
+        world=cfg.world.source or cfg.world.name,
+        world_name=cfg.world.name,
+        contest=cfg.contest,
+        robot=cfg.robot.name,
+        controller=cfg.controller_name,
+        mapper=cfg.mapper_name,
+        mapper_profile=rec.mapper_profile,
+        odometry_noise=cfg.odometry_noise,
+        seed=cfg.seed,
+        time_limit_s=cfg.time_limit_s,
+        sim_time_s=round(rec.sim_time_s, 3),
+        wall_time_s=round(rec.wall_time_s, 3),
+        realtime_factor=round(rec.sim_time_s / rec.wall_time_s, 1) if rec.wall_time_s else 0.0,
+        coverage=round(final_cov, 4),
+        explorable_m2=round(scorer.explorable_m2, 3),
+        enclosed=bool(scorer.enclosed),
+        coverage_curve=[[round(t, 2), round(c, 4)] for t, c in zip(cov_t, cov, strict=True)],
+        t90_s=first_time_reaching(cov_t, cov, 0.90),
+        t95_s=first_time_reaching(cov_t, cov, 0.95),
+        t99_s=first_time_reaching(cov_t, cov, 0.99),
+        map_accuracy=_none_if_nan(round(accuracy, 4) if math.isfinite(accuracy) else accuracy),
+        governor=cfg.governor,
+        explored_at_s=None if rec.explored_at_s is None else round(rec.explored_at_s, 2),
+        pose_rmse_m=None if rmse is None else round(rmse, 4),
+        final_pose_error_m=None if final is None else round(final, 4),
+        **rec.referee.summary(),
+        bumps=[BumpRecord(t=round(b.time, 2), x=round(b.x, 3), y=round(b.y, 3),
+                          obstacle=b.obstacle, visible=b.visible)
+               for b in rec.referee.bumps],
+    )
     if rec.error:
         metrics["error"] = rec.error
     return metrics

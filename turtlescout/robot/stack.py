@@ -11,6 +11,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from turtlescout.msgs import BumperStates, LaserScan, Observation, Odometry, Twist
+from turtlescout.robot.capabilities import label_of
 from turtlescout.robot.controllers.base import (
     BadCommand,
     Controller,
@@ -125,8 +126,8 @@ class RobotStack:
 
 def mapper_name(mapper) -> str:
     """A mapper's name for an error: its ``label``, else ``module:Class``."""
-    label = getattr(mapper, "label", None)
-    if isinstance(label, str):
+    label = label_of(mapper)
+    if label is not None:
         return label
     cls = type(mapper)
     return f"{cls.__module__}:{cls.__qualname__}"

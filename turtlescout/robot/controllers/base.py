@@ -84,7 +84,7 @@ def load_controller(spec) -> Controller:
             spec = spec()
         except Exception as exc:
             raise InputError(f"controller {spec.__qualname__}() failed: {exc}") from None
-    if not all(callable(getattr(spec, m, None)) for m in ("reset", "step")):
+    if not (isinstance(spec, Controller) and callable(spec.reset) and callable(spec.step)):
         raise InputError(f"controller {type(spec).__qualname__} must define reset(info) "
                          "and step(obs)")
     return spec
@@ -127,9 +127,4 @@ def _describe(value) -> str:
     return text if len(text) <= 60 else text[:57] + "..."
 
 
-def controller_status(controller) -> str | None:
-    """What the controller says it is doing: ``status`` if it has one, else ``state``."""
-    status = getattr(controller, "status", None) or getattr(controller, "state", None)
-    if status is None:
-        return None
-    return str(getattr(status, "value", status))
+

@@ -40,12 +40,12 @@ from pathlib import Path
 
 from turtlescout.errors import InputError
 from turtlescout.msgs import Observation, Twist
+from turtlescout.robot.capabilities import ReportsExploration, status_of
 from turtlescout.robot.controllers import wire
 from turtlescout.robot.controllers.base import (
     BadCommand,
     ControllerInfo,
     checked_command,
-    controller_status,
 )
 from turtlescout.sandbox import Limits, check_sandbox, limit_hit, spawn, stop
 from turtlescout.sandbox.bwrap import package_parent, user_site
@@ -360,8 +360,8 @@ def _wait_readable(poller: select.poll, conn: Connection, spin_s: float,
 
 
 def _ok(cmd: Twist, controller) -> bytes:
-    explored = getattr(controller, "explored_at_s", None)
+    explored = controller.explored_at_s if isinstance(controller, ReportsExploration) else None
     has = isinstance(explored, int | float) and math.isfinite(explored)
-    text = controller_status(controller) or ""
+    text = status_of(controller) or ""
     return _OK.pack(_KIND_OK, cmd.linear_x, cmd.angular_z, has,
                     float(explored) if has else 0.0) + text[:MAX_TEXT].encode()

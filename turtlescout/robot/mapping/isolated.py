@@ -52,6 +52,7 @@ import numpy as np
 from turtlescout.errors import InputError
 from turtlescout.geometry import Pose2D
 from turtlescout.msgs import BumperStates, LaserScan, Observation, OccupancyGrid, Odometry
+from turtlescout.robot.capabilities import KeepsTrajectory, Profiled
 from turtlescout.robot.controllers import wire
 from turtlescout.robot.controllers.isolated import spawn_user_child
 from turtlescout.sandbox import Limits, check_sandbox, is_contained, limit_hit, stop
@@ -171,17 +172,12 @@ class IsolatedMapper:
             self._peek()
         return self._pose
 
-    @property
-    def trajectory(self):
-        """The child mapper's ``trajectory`` method, if it has one (else no attribute:
-        ``getattr(mapper, "trajectory", None)`` is None, as for a mapper without)."""
+    def trajectory(self) -> np.ndarray | None:
+        """The child mapper's ``trajectory()``: ``(n, 4)`` rows ``t, x, y, yaw``; None if
+        the child's mapper keeps none, empty if the child failed (this is asked as the
+        run ends, and must not end it)."""
         if not self._has_trajectory:
-            raise AttributeError("trajectory")
-        return self._trajectory
-
-    def _trajectory(self) -> np.ndarray:
-        """The child mapper's ``trajectory()``: ``(n, 4)`` rows ``t, x, y, yaw``; empty if
-        the child failed (this is asked as the run ends, and must not end it)."""
+            return None
         try:
             reply = self._call(_TRAJECTORY, _MAX_TRAJECTORY)
             (n,) = _ROWS.unpack_from(reply, 1)
@@ -464,9 +460,9 @@ def _serve(target: str, seed: int, sock: socket.socket) -> None:
     ready.register(sock.fileno(), select.POLLIN)
     try:
         mapper = load_mapper(target, seed)
-        profile = getattr(mapper, "profile", None)
+        profile = mapper.profile if isinstance(mapper, Profiled) else None
         has_profile = isinstance(profile, str)
-        reply = (_OK + _START.pack(callable(getattr(mapper, "trajectory", None)), has_profile)
+        reply = (_OK + _START.pack(isinstance(mapper, KeepsTrajectory), has_profile)
                  + (profile[:MAX_TEXT].encode("utf-8", "replace") if has_profile else b""))
     except BaseException as exc:
         message = (str(exc) if isinstance(exc, InputError)
