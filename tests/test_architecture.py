@@ -49,13 +49,18 @@ def _module_name(path: Path) -> str:
 
 
 def _imports(path: Path, top_level_only: bool = False) -> set[str]:
-    """Modules imported by a file (``from a import b`` gives ``a`` and ``a.b``)."""
+    """Modules imported by a file (``from a import b`` gives ``a`` and ``a.b``): every
+    import, in functions too, but those under ``if TYPE_CHECKING:`` (annotations only,
+    never run); ``top_level_only`` keeps the module-level statements alone."""
     tree = ast.parse(path.read_text())
+    typing_only = {id(n) for node in ast.walk(tree)
+                   if isinstance(node, ast.If) and ast.unparse(node.test).endswith("TYPE_CHECKING")
+                   for n in ast.walk(node)}
     nodes = tree.body if top_level_only else list(ast.walk(tree))
-    if top_level_only:  # top-level statements, outside ``if TYPE_CHECKING:`` blocks
-        nodes = [n for n in nodes if isinstance(n, ast.Import | ast.ImportFrom)]
     names = set()
     for node in nodes:
+        if id(node) in typing_only:
+            continue
         if isinstance(node, ast.Import):
             names.update(alias.name for alias in node.names)
         elif isinstance(node, ast.ImportFrom) and node.module:
@@ -105,14 +110,31 @@ def find_cycle(graph: dict[str, set[str]]) -> list[str] | None:
     return None
 
 
+def _import_graph(package: Path) -> dict[str, set[str]]:
+    """Module -> the modules of ``package`` it imports, anywhere in it (a function-level
+    import closes a circle as surely as a top-level one, only later)."""
+    paths = sorted(p for p in package.rglob("*.py") if p != package / "__init__.py")
+    modules = {".".join(p.relative_to(package.parent).with_suffix("").parts)
+               .removesuffix(".__init__"): p for p in paths}
+    return {m: {n for n in _imports(p) if n in modules and n != m} for m, p in modules.items()}
+
+
 def test_no_import_circle_between_modules():
-    modules = {_module_name(p): p for p in _package_modules()}
-    graph = {
-        m: {n for n in _imports(p, top_level_only=True) if n in modules and n != m}
-        for m, p in modules.items()
-    }
-    cycle = find_cycle(graph)
+    cycle = find_cycle(_import_graph(PACKAGE))
     assert cycle is None, " -> ".join(cycle)
+
+
+def test_the_circle_guard_sees_a_function_level_circle(tmp_path):
+    pkg = tmp_path / "pkg"
+    pkg.mkdir()
+    (pkg / "__init__.py").write_text("")
+    (pkg / "a.py").write_text("from pkg.b import B\n")
+    (pkg / "b.py").write_text("def later():\n    from pkg.a import A\n")
+    (pkg / "c.py").write_text("from typing import TYPE_CHECKING\nif TYPE_CHECKING:\n"
+                              "    from pkg.a import A\n")
+    graph = _import_graph(pkg)
+    assert graph["pkg.c"] == set()  # annotations only: no edge
+    assert find_cycle(graph) == ["pkg.a", "pkg.b", "pkg.a"]
 
 
 def test_run_records_import_nothing_else_of_the_package_but_the_capabilities():

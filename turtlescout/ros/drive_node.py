@@ -21,8 +21,8 @@ from turtlescout.msgs import (
     Twist,
 )
 from turtlescout.robot.stack import RobotStack
-from turtlescout.ros.graph import RosGraph
 from turtlescout.ros.topics import TopicMap
+from turtlescout.ros.transport import RosGraph
 
 _FIELD = {Bumper.LEFT: "left", Bumper.CENTER: "center", Bumper.RIGHT: "right"}
 

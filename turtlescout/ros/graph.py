@@ -1,61 +1,12 @@
-"""What the bridge needs from a ROS generation: :class:`RosGraph`, and :func:`connect`.
-
-A graph publishes and subscribes turtlescout's own messages
-(:mod:`turtlescout.msgs`); each transport converts them to its generation's
-message classes. ``kind`` names the message type of a topic:
-
-========  ==============================  ====================================
-kind      turtlescout value               ROS 1 / ROS 2 type
-========  ==============================  ====================================
-scan      LaserScan                       sensor_msgs/LaserScan
-odom      Odometry                        nav_msgs/Odometry
-bumper    BumperEvent                     kobuki_msgs/BumperEvent (ROS 1);
-                                          std_msgs/UInt8MultiArray [bumper, state]
-                                          (ROS 2, see README "Your ROS node")
-twist     Twist                           geometry_msgs/Twist
-map       OccupancyGrid                   nav_msgs/OccupancyGrid
-tf        list of topics.Transform        tf2_msgs/TFMessage (ROS 1);
-                                          not published on ROS 2 (no tf2_msgs wheel)
-clock     float (sim seconds)             rosgraph_msgs/Clock
-========  ==============================  ====================================
-"""
+"""Joining a ROS graph: :func:`connect` picks the transport of a generation (see
+:mod:`turtlescout.ros.transport` for what a transport is)."""
 
 from __future__ import annotations
 
-from collections.abc import Callable
-from typing import Any, Protocol
-
 from turtlescout.errors import InputError
+from turtlescout.ros.transport import KINDS, RosGraph, RosUnavailable
 
-KINDS = ("scan", "odom", "bumper", "twist", "map", "tf", "clock")
-
-
-class RosUnavailable(InputError):
-    """ROS (or its master) is not there: one line saying what to install or start."""
-
-
-class RosGraph(Protocol):
-    """A node's connection to a ROS graph (one process, one node)."""
-
-    def advertise(self, topic: str, kind: str, latch: bool = False) -> Callable[[Any], None]:
-        """A function that publishes a turtlescout value of ``kind`` on ``topic``."""
-        ...
-
-    def subscribe(self, topic: str, kind: str, callback: Callable[[Any], None]) -> None:
-        """Call ``callback(value)`` (a turtlescout value, in a transport thread) per message."""
-        ...
-
-    def peers(self, topic: str) -> int:
-        """How many other nodes are connected to our publisher or subscriber of ``topic``."""
-        ...
-
-    def ok(self) -> bool:
-        """False once the graph was shut down (or, ROS 1, the master went away)."""
-        ...
-
-    def close(self) -> None:
-        """Leave the graph."""
-        ...
+__all__ = ["KINDS", "RosGraph", "RosUnavailable", "connect"]
 
 
 def connect(generation: str, node_name: str, use_sim_time: bool = False) -> RosGraph:

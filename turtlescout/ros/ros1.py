@@ -16,8 +16,8 @@ import numpy as np
 
 from turtlescout.msgs import Bumper, BumperEvent, BumperState, LaserScan, Odometry, Twist
 from turtlescout.ros.convert import fill_odometry, odometry_from_ros, scan_from_ros
-from turtlescout.ros.graph import RosUnavailable
 from turtlescout.ros.topics import Transform
+from turtlescout.ros.transport import RosUnavailable
 
 INSTALL_HINT = (
     "ROS 1 (rospy) not found for this Python: apt-get install python3-rospy "

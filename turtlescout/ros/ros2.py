@@ -43,7 +43,7 @@ from turtlescout.msgs import (
     Twist,
 )
 from turtlescout.ros.convert import fill_odometry, odometry_from_ros, scan_from_ros
-from turtlescout.ros.graph import KINDS, RosUnavailable
+from turtlescout.ros.transport import KINDS, RosUnavailable
 
 INSTALL_HINT = ("ROS 2 not found for this Python: pip install 'turtlescout[ros2]' in a venv of "
                 "its own, not ROS 1's (README: Your ROS node)")

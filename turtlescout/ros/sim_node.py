@@ -37,9 +37,9 @@ from turtlescout.errors import InputError
 from turtlescout.msgs import Observation, Twist
 from turtlescout.robot.controllers.base import ControllerInfo
 from turtlescout.robot.controllers.isolated import STDERR_FD
-from turtlescout.ros.graph import RosGraph
 from turtlescout.ros.relay import STOP_GRACE_S, TERM_GRACE_S, RelayFailed, RelayGraph
 from turtlescout.ros.topics import TopicMap, robot_transforms
+from turtlescout.ros.transport import RosGraph
 from turtlescout.sandbox import Limits, check_sandbox, limit_hit, spawn, stop
 from turtlescout.sandbox.bwrap import HOME, package_parent
 

@@ -44,7 +44,7 @@ import numpy as np
 
 from turtlescout.errors import InputError
 from turtlescout.turtlebot2 import BASE_Z_MIN, ROBOT_HEIGHT
-from turtlescout.world.files import (
+from turtlescout.world.checks import (
     MAX_OBSTACLES,
     check_obstacle_count,
     clear_start,

@@ -1,14 +1,17 @@
-"""The mapper contract and the registry of mappers by name."""
+"""The mapper contract, and making a mapper (a user's ``module:Class`` in its own
+process); the built-ins by name are in :mod:`.registry`."""
 
 from __future__ import annotations
 
-import inspect
 from typing import Protocol
 
 from turtlescout.errors import InputError
 from turtlescout.geometry import Pose2D
 from turtlescout.msgs import BumperStates, LaserScan, OccupancyGrid, Odometry
-from turtlescout.robot.specs import import_class
+from turtlescout.robot.mapping.registry import DEFAULT_MAPPER, MAPPERS, load_mapper
+
+__all__ = ["DEFAULT_MAPPER", "MAPPERS", "Mapper", "check_mapper", "is_users", "load_mapper",
+           "make_mapper"]
 
 
 class Mapper(Protocol):
@@ -25,31 +28,6 @@ class Mapper(Protocol):
     def pose(self) -> Pose2D:
         """The robot's best pose estimate in the map frame."""
         ...
-
-
-def _odometry_mapper(seed: int) -> Mapper:
-    from turtlescout.robot.mapping.occupancy import OdometryMapper
-
-    return OdometryMapper()
-
-
-def _gmapping(name: str):
-    def build(seed: int) -> Mapper:
-        from turtlescout.robot.mapping.gmapping import make_gmapping
-
-        return make_gmapping(name, seed)
-
-    return build
-
-
-MAPPERS = {
-    "odometry": _odometry_mapper,
-    **{name: _gmapping(name) for name in
-       ("gmapping", "gmapping-fast", "gmapping-plus", "gmapping-plus-fast")},
-}
-
-
-DEFAULT_MAPPER = "gmapping-plus-fast"
 
 
 def make_mapper(spec, seed: int = 0, sandbox: str = "auto") -> Mapper:
@@ -102,31 +80,6 @@ def check_mapper(spec, seed: int = 0, keep: bool = False, sandbox: str = "auto")
     if keep:
         return mapper
     mapper.close()
-    return spec
-
-
-def load_mapper(spec, seed: int = 0) -> Mapper:
-    """The mapper ``spec`` built in this process, whatever it is (a ``module:Class``
-    is imported here): what the isolated mapper's child process calls.
-
-    Raises
-    ------
-    InputError
-        As :func:`make_mapper`.
-    """
-    if isinstance(spec, str):
-        if spec in MAPPERS:
-            return MAPPERS[spec](seed)
-        spec = import_class(spec, "mapper", MAPPERS)
-    if isinstance(spec, type):
-        takes_seed = "seed" in inspect.signature(spec).parameters
-        try:
-            spec = spec(seed=seed) if takes_seed else spec()
-        except Exception as exc:
-            raise InputError(f"mapper {spec.__qualname__}() failed: {exc}") from None
-    if not all(callable(getattr(spec, m, None)) for m in ("update", "grid", "pose")):
-        raise InputError(f"mapper {type(spec).__qualname__} must define update(scan, odom, "
-                         "bumpers), grid() and pose()")
     return spec
 
 

@@ -453,7 +453,7 @@ def _exit_with_parent(parent: int) -> None:
 
 def _serve(target: str, seed: int, sock: socket.socket) -> None:
     """Build the mapper, then answer each request until told to stop."""
-    from turtlescout.robot.mapping.base import load_mapper
+    from turtlescout.robot.mapping.registry import load_mapper
 
     gc.set_threshold(20000, 20, 20)  # each message makes a few objects: collect less often
     ready = select.poll()

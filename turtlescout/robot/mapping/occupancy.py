@@ -167,3 +167,8 @@ class OdometryMapper:
     def pose(self) -> Pose2D:
         o = self._odom
         return Pose2D(0.0, 0.0, 0.0) if o is None else Pose2D(o.x, o.y, o.yaw)
+
+
+def odometry_mapper(name: str, seed: int) -> OdometryMapper:
+    """The built-in mapper ``odometry`` (it draws no random numbers: ``seed`` is unused)."""
+    return OdometryMapper()

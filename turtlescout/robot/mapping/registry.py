@@ -1,0 +1,60 @@
+"""The built-in mappers by name, and building a mapper in this process.
+
+The isolated mapper's child process builds its mapper here; so does
+:func:`~turtlescout.robot.mapping.base.make_mapper` for anything but a user's
+``module:Class``. This module imports no mapper: each is imported when chosen.
+"""
+
+from __future__ import annotations
+
+import importlib
+import inspect
+from collections.abc import Callable
+from typing import TYPE_CHECKING
+
+from turtlescout.errors import InputError
+from turtlescout.robot.specs import import_class
+from turtlescout.rulebook import DEFAULT_CONTEST
+
+if TYPE_CHECKING:
+    from turtlescout.robot.mapping.base import Mapper
+
+# Built-in mappers: name -> "module:function" of a builder ``f(name, seed) -> Mapper``
+# (imported only when chosen, as the controllers are).
+MAPPERS = {
+    "odometry": "turtlescout.robot.mapping.occupancy:odometry_mapper",
+    **{name: "turtlescout.robot.mapping.gmapping:make_gmapping" for name in
+       ("gmapping", "gmapping-fast", "gmapping-plus", "gmapping-plus-fast")},
+}
+DEFAULT_MAPPER = DEFAULT_CONTEST.mapper
+
+
+def _builder(name: str) -> Callable[[str, int], Mapper]:
+    """The builder of the built-in mapper ``name``."""
+    module, _, function = MAPPERS[name].partition(":")
+    return getattr(importlib.import_module(module), function)
+
+
+def load_mapper(spec, seed: int = 0) -> Mapper:
+    """The mapper ``spec`` built in this process, whatever it is (a ``module:Class``
+    is imported here): what the isolated mapper's child process calls.
+
+    Raises
+    ------
+    InputError
+        As :func:`~turtlescout.robot.mapping.base.make_mapper`.
+    """
+    if isinstance(spec, str):
+        if spec in MAPPERS:
+            return _builder(spec)(spec, seed)
+        spec = import_class(spec, "mapper", MAPPERS)
+    if isinstance(spec, type):
+        takes_seed = "seed" in inspect.signature(spec).parameters
+        try:
+            spec = spec(seed=seed) if takes_seed else spec()
+        except Exception as exc:
+            raise InputError(f"mapper {spec.__qualname__}() failed: {exc}") from None
+    if not all(callable(getattr(spec, m, None)) for m in ("update", "grid", "pose")):
+        raise InputError(f"mapper {type(spec).__qualname__} must define update(scan, odom, "
+                         "bumpers), grid() and pose()")
+    return spec
