@@ -28,6 +28,8 @@ from turtlescout import RunStatus, play
 from turtlescout.cli import main
 from turtlescout.outputs.rosbag_record import (
     EPOCH_S,
+    ROS1,
+    ROS2,
     ROS_TYPES,
     RosbagRecorder,
     check_rosbag_path,
@@ -233,7 +235,7 @@ def test_ros1_bag_opens_in_rosbag_with_the_turtlebot_topics(corridor, tmp_path, 
     record(corridor, path)
     s = ros1(path)
     assert s["types"] == ROS1_TOPICS
-    assert {ROS_TYPES["ros1"][t].replace("/msg/", "/") for t in s["types"]} == set(
+    assert {ROS_TYPES[ROS1][t].replace("/msg/", "/") for t in s["types"]} == set(
         ROS1_TOPICS.values())
     c = s["counts"]
     for topic in ("/scan", "/odom", "/tf", "/cmd_vel_mux/input/teleop", "/ground_truth/odom"):
@@ -321,7 +323,7 @@ def test_ros2_bag_is_an_mcap_folder_with_ros2msg_schemas(corridor, tmp_path):
         msgs: dict[str, list] = {t: [] for t in types}
         for c, t, raw in reader.messages():
             msgs[c.topic].append((t, store.deserialize_cdr(raw, c.msgtype)))
-    assert types == ROS2_TOPICS == ROS_TYPES["ros2"]
+    assert types == ROS2_TOPICS == ROS_TYPES[ROS2]
     for topic in ("/scan", "/odom", "/tf", "/cmd_vel", "/ground_truth/odom"):
         assert counts[topic] == STEPS, topic
     assert counts["/clock"] == STEPS + 1 and counts["/map"] == TIME_LIMIT + 1

@@ -1,4 +1,5 @@
-"""Planar geometry for every layer: angle wrapping and 2-D rigid transforms.
+"""Planar geometry for every layer: angle wrapping, 2-D rigid transforms, yaw as a
+quaternion, and time stamps as whole nanoseconds.
 
 Poses are ``(x, y, yaw)`` in metres and radians, yaw counter-clockwise. ``a ∘ b`` is
 pose ``b`` (given in the frame of ``a``) expressed in ``a``'s parent frame, so the
@@ -18,6 +19,29 @@ def wrap_angle(a):
     if isinstance(a, np.ndarray):
         return np.arctan2(np.sin(a), np.cos(a))
     return math.atan2(math.sin(a), math.cos(a))
+
+
+def yaw_to_quaternion(yaw: float) -> tuple[float, float, float, float]:
+    """The unit quaternion ``(x, y, z, w)`` of a rotation by ``yaw`` (rad) about z."""
+    return 0.0, 0.0, math.sin(yaw / 2), math.cos(yaw / 2)
+
+
+def quaternion_to_yaw(x: float, y: float, z: float, w: float) -> float:
+    """The rotation about z (rad) of the unit quaternion ``(x, y, z, w)``."""
+    return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+
+
+NS_PER_S = 1_000_000_000
+
+
+def to_nanoseconds(t: float) -> int:
+    """Seconds as whole nanoseconds (rounded)."""
+    return int(round(t * 1e9))
+
+
+def split_nanoseconds(n: int) -> tuple[int, int]:
+    """Nanoseconds as ``(seconds, nanoseconds within the second)``, as ROS stamps are."""
+    return n // NS_PER_S, n % NS_PER_S
 
 
 @dataclass(frozen=True)

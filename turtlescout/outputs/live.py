@@ -52,7 +52,7 @@ from foxglove.websocket import Capability, ServerListener, WebSocketServer
 from turtlescout import turtlebot2 as tb
 from turtlescout.contest.records import RunStatus
 from turtlescout.errors import InputError
-from turtlescout.geometry import Pose2D
+from turtlescout.geometry import Pose2D, split_nanoseconds, to_nanoseconds, yaw_to_quaternion
 from turtlescout.msgs import OccupancyGrid
 
 if TYPE_CHECKING:
@@ -106,20 +106,18 @@ BUMP = Color(r=0.58, g=0.40, b=0.74, a=1.0)
 ROBOT = Color(r=0.16, g=0.48, b=0.69, a=0.8)
 
 
-def ns(t: float) -> int:
-    """Simulated seconds to integer nanoseconds."""
-    return int(round(t * 1e9))
+ns = to_nanoseconds  # simulated seconds to integer nanoseconds
 
 
 def stamp(t: float) -> Timestamp:
     """Simulated seconds as a Foxglove :class:`Timestamp` (seconds and nanoseconds)."""
-    n = ns(t)
-    return Timestamp(n // 1_000_000_000, n % 1_000_000_000)
+    return Timestamp(*split_nanoseconds(to_nanoseconds(t)))
 
 
 def quat(yaw: float) -> Quaternion:
     """The quaternion of a rotation by ``yaw`` (rad) about z."""
-    return Quaternion(x=0.0, y=0.0, z=math.sin(yaw / 2), w=math.cos(yaw / 2))
+    x, y, z, w = yaw_to_quaternion(yaw)
+    return Quaternion(x=x, y=y, z=z, w=w)
 
 
 def pose3(x: float, y: float, yaw: float = 0.0, z: float = 0.0) -> Pose:

@@ -50,7 +50,6 @@ keeps the chunks written so far (``rosbag reindex`` repairs a ROS 1 bag).
 from __future__ import annotations
 
 import contextlib
-import math
 import queue
 import struct
 import threading
@@ -63,16 +62,22 @@ import numpy as np
 
 from turtlescout import turtlebot2 as tb
 from turtlescout.errors import InputError
-from turtlescout.geometry import Pose2D
+from turtlescout.geometry import (
+    NS_PER_S,
+    Pose2D,
+    split_nanoseconds,
+    to_nanoseconds,
+    yaw_to_quaternion,
+)
 from turtlescout.ros.kobuki import bumper_event_text
-from turtlescout.ros.topics import ODOM_FRAME, TOPICS, Transform, robot_transforms
+from turtlescout.ros.topics import ODOM_FRAME, TOPICS, RosGeneration, Transform, robot_transforms
 
 if TYPE_CHECKING:
     from turtlescout.contest.observers import StepFrame
     from turtlescout.contest.records import RunConfig, RunRecord
     from turtlescout.msgs import OccupancyGrid
 
-ROS1, ROS2 = "ros1", "ros2"
+ROS1, ROS2 = RosGeneration.ROS1, RosGeneration.ROS2  # a bag's generation
 ROS1_SUFFIX, ROS2_SUFFIX = ".bag", ".rosbag2"
 EPOCH_S = 1_000_000_000  # ROS time of simulated second 0
 MAP_PERIOD_S = 1.0  # /map once per simulated second
@@ -103,7 +108,7 @@ class RosTopic:
 
 def ros_topics(fmt: str) -> dict[str, RosTopic]:
     """The topics of a bag of format ``fmt`` (``ros1`` or ``ros2``), by kind."""
-    names = TOPICS["1" if fmt == ROS1 else "2"]
+    names = TOPICS[fmt]
     return {
         "clock": RosTopic(names.clock, "rosgraph_msgs/msg/Clock"),
         "tf": RosTopic(names.tf, "tf2_msgs/msg/TFMessage"),
@@ -189,7 +194,7 @@ def _clear(path: Path, fmt: str) -> None:
 
 def ros_ns(t: float) -> int:
     """Simulated seconds as ROS time in integer nanoseconds (``EPOCH_S + t``)."""
-    return EPOCH_S * 1_000_000_000 + int(round(t * 1e9))
+    return EPOCH_S * NS_PER_S + to_nanoseconds(t)
 
 
 def _qos(latched: bool):
@@ -242,9 +247,8 @@ class RosMessages:
         return (bumper_event_text() if msgtype == BUMPER_TYPE[ROS1] else text), md5
 
     def time(self, t: float):
-        n = ros_ns(t)
-        return self.types["builtin_interfaces/msg/Time"](sec=n // 1_000_000_000,
-                                                         nanosec=n % 1_000_000_000)
+        sec, nanosec = split_nanoseconds(ros_ns(t))
+        return self.types["builtin_interfaces/msg/Time"](sec=sec, nanosec=nanosec)
 
     def header(self, t: float, frame: str, counter: str | None = None):
         """A ``std_msgs/Header``; ROS 1's ``seq`` counts up per ``counter`` (a topic)."""
@@ -264,8 +268,8 @@ class RosMessages:
             orientation=self._quat(yaw))
 
     def _quat(self, yaw: float):
-        return self.types["geometry_msgs/msg/Quaternion"](
-            x=0.0, y=0.0, z=math.sin(yaw / 2), w=math.cos(yaw / 2))
+        x, y, z, w = yaw_to_quaternion(yaw)
+        return self.types["geometry_msgs/msg/Quaternion"](x=x, y=y, z=z, w=w)
 
     def _vector(self, x: float = 0.0, y: float = 0.0, z: float = 0.0):
         return self.types["geometry_msgs/msg/Vector3"](x=x, y=y, z=z)

@@ -3,10 +3,9 @@ have the same fields, only their stamps differ (the caller converts those)."""
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
+from turtlescout.geometry import quaternion_to_yaw, yaw_to_quaternion
 from turtlescout.msgs import LaserScan, Odometry
 
 
@@ -23,7 +22,7 @@ def scan_from_ros(msg, stamp: float) -> LaserScan:
 def odometry_from_ros(msg, stamp: float) -> Odometry:
     """A ``nav_msgs/Odometry`` as turtlescout's (an all-zero covariance: unknown)."""
     p, q = msg.pose.pose.position, msg.pose.pose.orientation
-    yaw = math.atan2(2 * (q.w * q.z + q.x * q.y), 1 - 2 * (q.y * q.y + q.z * q.z))
+    yaw = quaternion_to_yaw(q.x, q.y, q.z, q.w)
     cov = tuple(float(v) for v in msg.pose.covariance)
     return Odometry(stamp, p.x, p.y, yaw, msg.twist.twist.linear.x, msg.twist.twist.angular.z,
                     msg.header.frame_id or "odom", msg.child_frame_id or "base_footprint",
@@ -36,7 +35,7 @@ def fill_odometry(msg, odom: Odometry):
     msg.child_frame_id = odom.child_frame_id
     p = msg.pose.pose
     p.position.x, p.position.y = float(odom.x), float(odom.y)
-    p.orientation.z, p.orientation.w = math.sin(odom.yaw / 2), math.cos(odom.yaw / 2)
+    _, _, p.orientation.z, p.orientation.w = yaw_to_quaternion(odom.yaw)
     msg.twist.twist.linear.x = float(odom.linear_x)
     msg.twist.twist.angular.z = float(odom.angular_z)
     return msg

@@ -6,7 +6,6 @@ rospy comes with Debian's ``python3-rospy`` and is importable only from Debian's
 
 from __future__ import annotations
 
-import math
 import os
 import time
 from collections.abc import Callable
@@ -14,6 +13,7 @@ from typing import Any
 
 import numpy as np
 
+from turtlescout.geometry import yaw_to_quaternion
 from turtlescout.msgs import Bumper, BumperEvent, BumperState, LaserScan, Odometry, Twist
 from turtlescout.ros.convert import fill_odometry, odometry_from_ros, scan_from_ros
 from turtlescout.ros.topics import Transform
@@ -182,8 +182,7 @@ class Ros1Graph:
                                            child_frame_id=t.child)
             ts.transform.translation.x, ts.transform.translation.y = t.x, t.y
             ts.transform.translation.z = t.z
-            ts.transform.rotation.z = math.sin(t.yaw / 2)
-            ts.transform.rotation.w = math.cos(t.yaw / 2)
+            _, _, ts.transform.rotation.z, ts.transform.rotation.w = yaw_to_quaternion(t.yaw)
             out.append(ts)
         return self._m["tf2"].TFMessage(transforms=out)
 

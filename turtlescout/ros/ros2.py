@@ -23,7 +23,6 @@ import contextlib
 import importlib
 import importlib.util
 import logging
-import math
 import os
 import threading
 import warnings
@@ -33,6 +32,7 @@ from typing import Any
 import numpy as np
 
 from turtlescout.errors import InputError
+from turtlescout.geometry import split_nanoseconds, to_nanoseconds
 from turtlescout.msgs import (
     Bumper,
     BumperEvent,
@@ -309,12 +309,8 @@ class Ros2Graph:
     # conversions
 
     def _time(self, t: float):
-        t = max(0.0, float(t))
-        sec = math.floor(t)
-        nanosec = round((t - sec) * 1e9)
-        if nanosec >= 1_000_000_000:
-            sec, nanosec = sec + 1, nanosec - 1_000_000_000
-        return self._m["builtin"].Time(sec=int(sec), nanosec=int(nanosec))
+        sec, nanosec = split_nanoseconds(to_nanoseconds(max(0.0, float(t))))
+        return self._m["builtin"].Time(sec=sec, nanosec=nanosec)
 
     @staticmethod
     def _seconds(stamp) -> float:

@@ -4,10 +4,19 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
+from enum import StrEnum
 
 from turtlescout import turtlebot2 as tb
 
-GENERATIONS = ("1", "2")
+
+class RosGeneration(StrEnum):
+    """A ROS generation, as ``--ros`` names it."""
+
+    ROS1 = "1"
+    ROS2 = "2"
+
+
+GENERATIONS = tuple(g.value for g in RosGeneration)
 
 
 @dataclass(frozen=True)

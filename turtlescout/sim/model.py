@@ -2,9 +2,8 @@
 
 from __future__ import annotations
 
-import math
-
 from turtlescout.descriptions import RobotDescription
+from turtlescout.geometry import yaw_to_quaternion
 from turtlescout.world.model import World
 
 TIMESTEP = 0.005  # s; Euler went unstable with light wheels, so implicitfast
@@ -51,7 +50,7 @@ def build_mjcf(world: World, robot: RobotDescription) -> str:
     r = base.wheel_radius
     caster_r, caster_x = base.caster_radius, base.caster_offset
     torque = base.wheel_torque_limit
-    qw, qz = math.cos(0.5 * s.yaw), math.sin(0.5 * s.yaw)
+    _, _, qz, qw = yaw_to_quaternion(s.yaw)
     wheel_joint = 'type="hinge" axis="0 1 0" damping="0.001" armature="0.0005"'
     robot_geom = f'group="{ROBOT_GROUP}"'
     obstacles = "\n    ".join(_obstacle_geoms(world))

@@ -9,7 +9,7 @@ import mujoco
 import numpy as np
 
 from turtlescout.descriptions import RobotDescription
-from turtlescout.geometry import Pose2D, wrap_angle
+from turtlescout.geometry import Pose2D, quaternion_to_yaw, wrap_angle
 from turtlescout.msgs import (
     Bumper,
     BumperEvent,
@@ -61,8 +61,8 @@ class TruthState:
 
 
 def _yaw_of(quat) -> float:
-    w, x, y, z = quat
-    return math.atan2(2.0 * (w * z + x * y), 1.0 - 2.0 * (y * y + z * z))
+    w, x, y, z = quat  # MuJoCo's order
+    return quaternion_to_yaw(x, y, z, w)
 
 
 class Simulator:
