@@ -1186,8 +1186,8 @@ def test_play_and_run_take_model_path_and_start(tmp_path, model_dirs, capsys):
     row = (out / "trajectory.csv").read_text().splitlines()[1].split(",")
     assert_pose(Pose2D(float(row[1]), float(row[2]), float(row[3])), -0.5, 1.0, 180.0)
     capsys.readouterr()
-    assert main(["run", "--arena-seed", "1", "--start", "0,0,0"]) == 2
-    assert "only for a Gazebo world" in capsys.readouterr().err
+    assert main(["run", "--arena-seed", "1", "--model-path", dirs]) == 2
+    assert "--model-path: only for a Gazebo world" in capsys.readouterr().err
 
 
 def test_frontier_explores_a_saved_room(room):

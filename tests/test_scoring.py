@@ -3,12 +3,12 @@
 from __future__ import annotations
 
 import math
-import time
 
 import numpy as np
 import pytest
 
 from turtlescout.contest.scoring import Scorer, first_time_reaching
+from turtlescout.descriptions import TURTLEBOT2
 from turtlescout.msgs import OccupancyGrid
 from turtlescout.world.model import Obstacle, Pose2D, World
 from turtlescout.world.shapes import min_signed_distance
@@ -38,7 +38,7 @@ def arena() -> World:
 
 @pytest.fixture(scope="module")
 def scorer() -> Scorer:
-    return Scorer(arena(), RES)
+    return Scorer(arena(), TURTLEBOT2, RES)
 
 
 def map_centres(origin: float = -3.5, n: int = 140) -> tuple[np.ndarray, np.ndarray]:
@@ -141,15 +141,31 @@ def test_thick_walls_within_tolerance_agree(scorer: Scorer) -> None:
     assert scorer.map_accuracy(fat) >= 0.97
 
 
-def test_coverage_is_fast(scorer: Scorer) -> None:
-    data = np.zeros((400, 400), dtype=np.int8)
-    grid = OccupancyGrid(0.0, RES, -10.0, -10.0, data)
-    scorer.coverage(grid)  # builds the lookup
-    n = 200
-    t0 = time.perf_counter()
-    for _ in range(n):
-        scorer.coverage(grid)
-    assert (time.perf_counter() - t0) / n < 2e-3
+def test_coverage_indexes_a_grid_geometry_once(monkeypatch) -> None:
+    # coverage() runs every simulated second: the robot-grid index of the scored cells
+    # is built once per grid geometry and reused while the map keeps its geometry.
+    scorer = Scorer(arena(), TURTLEBOT2, RES)
+    calls = []
+    index = Scorer._robot_index
+
+    def counted(grid, mx, my):
+        calls.append(grid.data.shape)
+        return index(grid, mx, my)
+
+    monkeypatch.setattr(Scorer, "_robot_index", staticmethod(counted))
+    unknown = np.full((400, 400), OccupancyGrid.UNKNOWN, dtype=np.int8)
+    known = np.zeros((400, 400), dtype=np.int8)
+    for _ in range(200):
+        assert scorer.coverage(OccupancyGrid(0.0, RES, -10.0, -10.0, unknown)) == 0.0
+        assert scorer.coverage(OccupancyGrid(0.0, RES, -10.0, -10.0, known)) == 1.0
+    assert calls == [(400, 400)]  # new data, same geometry: the lookup is reused
+    # map_accuracy shares it; a grown map is a new geometry, indexed once too
+    scorer.map_accuracy(OccupancyGrid(0.0, RES, -10.0, -10.0, known))
+    assert calls == [(400, 400)]
+    grown = np.zeros((420, 400), dtype=np.int8)
+    for _ in range(3):
+        assert scorer.coverage(OccupancyGrid(0.0, RES, -10.0, -10.0, grown)) == 1.0
+    assert calls == [(400, 400), (420, 400)]
 
 
 def test_first_time_reaching() -> None:

@@ -12,7 +12,6 @@ from __future__ import annotations
 import functools
 import re
 import tempfile
-import time
 import warnings
 from pathlib import Path
 
@@ -27,7 +26,7 @@ from turtlescout.world.files import (
     MAX_COORD,
     MAX_DEPTH,
     MAX_SIZE,
-        load_world,
+    load_world,
     save_world,
     world_to_dict,
 )
@@ -116,21 +115,74 @@ ALIAS_MESSAGE = "YAML anchors and aliases (&name, *name) are not allowed in worl
     ],
     ids=["bomb-in-format", "bomb-in-shape", "alias-first", "scalar-anchor", "merge-alias"],
 )
+class YamlWork:
+    """Counts what the world loader does: the nodes it composes, the objects it builds."""
+
+    def __init__(self, monkeypatch: pytest.MonkeyPatch):
+        from turtlescout.world import files
+
+        self.composed = self.constructed = 0
+        loader = files._WorldLoader
+        compose, construct = loader.compose_node, loader.construct_document
+
+        def counted_compose(this, parent, index):
+            self.composed += 1
+            return compose(this, parent, index)
+
+        def counted_construct(this, node):
+            self.constructed += 1
+            return construct(this, node)
+
+        monkeypatch.setattr(loader, "compose_node", counted_compose)
+        monkeypatch.setattr(loader, "construct_document", counted_construct)
+
+
+def nodes_up_to(text: str, line: int, column: int) -> int:
+    """How many nodes of the YAML ``text`` start before ``line``:``column`` (1-based),
+    its anchors and aliases followed as plain YAML would."""
+    count = 0
+    for event in yaml.parse(text, Loader=yaml.SafeLoader):
+        mark = event.start_mark
+        if (mark.line + 1, mark.column + 1) >= (line, column):
+            break
+        count += isinstance(event, yaml.NodeEvent)
+    return count
+
+
+@pytest.mark.parametrize(
+    ("text", "where"),
+    [
+        (billion_laughs() + GOOD.replace("format: turtlescout-world/1", "format: *l9"),
+         "line 1, column 5"),
+        (billion_laughs() + GOOD.replace("shape: box", "shape: *l9"), "line 1, column 5"),
+        # the alias alone, with its anchor further down, is refused where it stands
+        (GOOD.replace("shape: box", "shape: *l9") + billion_laughs(), "line 5, column 13"),
+        (GOOD.replace("{x: 0, y: 0,", "{x: &zero 0, y: *zero,"), "line 3, column 12"),
+        (GOOD.replace("start: {x: 0, y: 0, yaw_deg: 0}",
+                      "base: &b {x: 0, y: 0}\nstart: {<<: *b, yaw_deg: 0}"), "line 3, column 7"),
+    ],
+    ids=["bomb-in-format", "bomb-in-shape", "alias-first", "scalar-anchor", "merge-alias"],
+)
 def test_aliases_are_refused_before_anything_expands(tmp_path, monkeypatch, text, where):
     path = write(tmp_path, monkeypatch, text)
-    started = time.perf_counter()
+    work = YamlWork(monkeypatch)
     message = load_error(path)
-    assert time.perf_counter() - started < 1.0
     assert message == f"arena.yaml: {where}: {ALIAS_MESSAGE}"
+    # Refused as it is met: nothing is built from the file, and no node after the
+    # first anchor or alias is read (the bomb's 9**9 strings are never reached).
+    assert work.constructed == 0
+    line, column = (int(n) for n in re.findall(r"\d+", where))
+    assert work.composed <= nodes_up_to(text, line, column) + 1
 
 
 def test_alias_bomb_on_the_command_line(tmp_path, monkeypatch, capsys):
     bomb = billion_laughs() + GOOD.replace("shape: box", "shape: *l9")
     path = write(tmp_path, monkeypatch, bomb)
     for argv in cli_argvs(path, tmp_path / "out"):
-        started = time.perf_counter()
+        work = YamlWork(monkeypatch)
         assert cli_error(argv, capsys) == f"arena.yaml: line 1, column 5: {ALIAS_MESSAGE}"
-        assert time.perf_counter() - started < 5.0
+        assert work.constructed == 0 and work.composed <= nodes_up_to(bomb, 1, 5) + 1
+        assert not (tmp_path / "out").exists()  # refused before any contest or picture
 
 
 W27, B27, K27 = "w" * 27, "b" * 27, "k" * 27  # what is left of each half of a long string

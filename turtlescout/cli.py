@@ -7,9 +7,11 @@ import contextlib
 import errno
 import importlib
 import os
+import re
 import signal
 import sys
 import threading
+from pathlib import Path
 
 from turtlescout.commands import COMMANDS
 from turtlescout.commands.common import EXIT_BAD_INPUT, EXIT_BROKEN_PIPE, EXIT_INTERRUPTED
@@ -33,10 +35,23 @@ class SignalExit(KeyboardInterrupt):
         self.signum = signum
 
 
+# What argparse takes for a value, not an option, although it starts with "-": a word
+# that starts as a negative number does, such as ``-1.5,-2,90`` (``--start``). Its own
+# pattern (only ``-1``, ``-1.5``) would read that as an unknown option. No flag of
+# turtlescout starts with a dash and a digit, so such a word is always a value.
+NEGATIVE_NUMBERS = re.compile(r"^-\.?\d")
+
+
 class OneLineParser(argparse.ArgumentParser):
     """An argument parser whose errors are one line, ``PROG: error: MESSAGE``, exit 2
     (``--help`` still shows the usage); its subcommands' parsers are of this class too.
-    The top level's adds where to look: ``(see turtlescout --help)``."""
+    The top level's adds where to look: ``(see turtlescout --help)``. A word such as
+    ``-1.5,-2,90`` is a value (:data:`NEGATIVE_NUMBERS`), so ``--start -1.5,-2,90``
+    reads as ``--start=-1.5,-2,90`` does."""
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self._negative_number_matcher = NEGATIVE_NUMBERS  # argparse's own, widened
 
     def error(self, message: str):
         hint = f" (see {self.prog} --help)" if " " not in self.prog else ""
@@ -48,10 +63,53 @@ def build_parser() -> argparse.ArgumentParser:
     parser = OneLineParser(
         prog="turtlescout", description="A TurtleBot 2 exploration contest in a box."
     )
+    parser.add_argument("--version", action=_VersionAction,
+                        help="print turtlescout's version and exit")
     sub = parser.add_subparsers(dest="command", required=True)
     for name in COMMANDS:
         importlib.import_module(name).register(sub)
     return parser
+
+
+class _VersionAction(argparse.Action):
+    """``--version``: print ``turtlescout X.Y.Z`` (:func:`version`) and exit 0."""
+
+    def __init__(self, option_strings, dest=argparse.SUPPRESS, default=argparse.SUPPRESS,
+                 help=None):
+        super().__init__(option_strings, dest=dest, default=default, nargs=0, help=help)
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        print(f"turtlescout {version()}")
+        parser.exit()
+
+
+def version() -> str:
+    """turtlescout's version: the installed distribution's (:mod:`importlib.metadata`),
+    else, run from a source tree that was never installed, its ``pyproject.toml``'s,
+    else the package's ``__version__``."""
+    from importlib import metadata
+
+    try:
+        return metadata.version("turtlescout")
+    except metadata.PackageNotFoundError:
+        pass
+    import turtlescout
+
+    return _source_tree_version(Path(turtlescout.__file__).parent.parent / "pyproject.toml") \
+        or turtlescout.__version__
+
+
+def _source_tree_version(pyproject: Path) -> str | None:
+    """``[project] version`` of ``pyproject`` if it is turtlescout's (else None)."""
+    import tomllib
+
+    try:
+        project = tomllib.loads(pyproject.read_text(encoding="utf-8")).get("project", {})
+    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError):
+        return None
+    if project.get("name") != "turtlescout" or not isinstance(project.get("version"), str):
+        return None
+    return project["version"]
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -18,11 +18,11 @@ from typing import Any
 
 import numpy as np
 
-from turtlescout import turtlebot2 as tb
 from turtlescout.contest.records import RunStatus
 from turtlescout.errors import InputError
 from turtlescout.robot.mapping.base import DEFAULT_MAPPER
 from turtlescout.world.families import DEFAULT_FAMILY
+from turtlescout.rulebook import DEFAULT_CONTEST
 
 # The governor of every job before it was a setting: a job key names any other one.
 DEFAULT_GOVERNOR = "strict"
@@ -89,7 +89,7 @@ class Job:
     mapper: str = DEFAULT_MAPPER
     odometry_noise: str = "gazebo"
     seed: int = 0
-    time_limit_s: float = tb.TIME_LIMIT_S
+    time_limit_s: float = DEFAULT_CONTEST.rules.time_limit_s
     governor: str = DEFAULT_GOVERNOR
     scan_noise_std: float = 0.0
     # How user code is contained: not part of the key, as it never changes a result.

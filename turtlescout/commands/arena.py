@@ -19,7 +19,12 @@ import os
 import tempfile
 from pathlib import Path
 
-from turtlescout.commands.common import add_gazebo_arguments, for_flag, non_negative_int
+from turtlescout.commands.common import (
+    add_gazebo_arguments,
+    for_flag,
+    load_world_file,
+    non_negative_int,
+)
 from turtlescout.errors import InputError
 
 
@@ -66,11 +71,11 @@ def cmd_arena_generate(args) -> int:
 
 
 def cmd_arena_show(args) -> int:
-    """Draw the world file ``args.file`` to the PNG ``--out``; exit code 0."""
+    """Draw the world file ``args.file`` (at ``--start``, if given) to the picture
+    ``--out``; exit code 0."""
     from turtlescout.outputs.figures import save_arena_png
-    from turtlescout.world.files import load_world
 
-    world = load_world(args.file, args.model_path, args.start)
+    world = load_world_file(args.file, args.model_path, args.start)
     check_out_file(args.out, PICTURE_SUFFIXES, "picture")
     picture = io.BytesIO()
     save_arena_png(world, picture, format=args.out.suffix.lower().lstrip("."))

@@ -13,8 +13,8 @@ import signal
 import sys
 from pathlib import Path
 
-from turtlescout import turtlebot2 as tb
 from turtlescout.commands.common import (
+    DEFAULT_TIME_LIMIT_S,
     EXIT_INTERRUPTED,
     for_flag,
     model_path,
@@ -63,8 +63,9 @@ def register(sub) -> None:
                             "(see turtlescout run --help)")
     bench.add_argument("--scan-noise", type=float, default=0.0, metavar="STD",
                        help="Gaussian range noise of the scan, m (default 0)")
-    bench.add_argument("--time-limit", type=positive_float, default=tb.TIME_LIMIT_S,
-                       metavar="S", help=f"sim seconds per contest (default {tb.TIME_LIMIT_S:.0f})")
+    bench.add_argument("--time-limit", type=positive_float, default=DEFAULT_TIME_LIMIT_S,
+                       metavar="S",
+                       help=f"sim seconds per contest (default {DEFAULT_TIME_LIMIT_S:.0f})")
     bench.add_argument("--seeds", default="0", metavar="N-M", help="run seeds (default 0)")
     bench.add_argument("--sandbox", default="auto", choices=SANDBOX_MODES,
                        help="contain user code (module:Class controllers and mappers) in the "

@@ -9,6 +9,9 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 
 from turtlescout.errors import InputError
+from turtlescout.rulebook import DEFAULT_CONTEST
+
+DEFAULT_TIME_LIMIT_S = DEFAULT_CONTEST.rules.time_limit_s  # the default contest's, s
 
 EXIT_BAD_INPUT = 2
 EXIT_INTERRUPTED = 130
@@ -76,13 +79,58 @@ def model_path(text: str) -> list:
 
 
 def add_gazebo_arguments(parser) -> None:
-    """``--model-path`` and ``--start``, for Gazebo ``.world`` files."""
+    """``--model-path``, for Gazebo ``.world`` files, and ``--start``, for any world."""
     parser.add_argument("--model-path", type=model_path, default=[], metavar="DIR[:DIR]",
                         help="folders holding the models a Gazebo world includes "
                              "(model://NAME), before GAZEBO_MODEL_PATH")
     parser.add_argument("--start", type=start_pose, default=None, metavar="X,Y,YAW_DEG",
-                        help="start pose for a Gazebo world (default: the saved robot's, "
-                             "else 0,0,0); write --start=-1,2,90 when x is negative")
+                        help="start pose instead of the world's own (a Gazebo world's "
+                             "default: the saved robot's, else 0,0,0), such as -1.5,2,90")
+
+
+def is_gazebo_file(path) -> bool:
+    """Whether ``path`` names a Gazebo world (``.world``, ``.sdf``), by its suffix."""
+    from pathlib import Path
+
+    from turtlescout.world.files import GAZEBO_SUFFIXES
+
+    return Path(path).suffix.lower() in GAZEBO_SUFFIXES
+
+
+def load_world_file(path, model_path: list, start) -> object:
+    """The world file ``path`` (YAML or Gazebo) with ``--model-path`` and ``--start``.
+
+    A Gazebo world takes both as it loads (the start instead of the saved robot's); a
+    YAML world has no models to find (``--model-path`` is an :class:`InputError`) and
+    gets its start replaced by :func:`with_start`.
+    """
+    from turtlescout.world.files import load_world
+
+    if is_gazebo_file(path):
+        return load_world(path, model_path, start)
+    if model_path:
+        raise InputError(f"--model-path: only for a Gazebo world (.world or .sdf), not {path}")
+    return with_start(load_world(path), start)
+
+
+def with_start(world, start):
+    """``world`` (a YAML or generated one, frozen) starting at ``start`` instead (None:
+    unchanged), checked as any world's start is: within the coordinate limits, and
+    clear of the obstacles (one overlapping them by a few millimetres is moved clear,
+    with a warning; a deeper overlap is an :class:`InputError` naming the obstacle)."""
+    import dataclasses
+
+    from turtlescout.world.files import COORD_FIELDS, clear_start, limit_problem
+
+    if start is None:
+        return world
+    source = world.source or world.name
+    for key in COORD_FIELDS:
+        problem = limit_problem(key, getattr(start, key))
+        if problem:
+            raise InputError(f"--start: {key}: {problem}")
+    start = clear_start(start, world.obstacles, source, what="start (--start)")
+    return dataclasses.replace(world, start=start, meta={**world.meta, "start_from": "given"})
 
 
 @contextmanager

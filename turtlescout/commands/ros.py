@@ -7,8 +7,8 @@ import sys
 import time
 from pathlib import Path
 
-from turtlescout import turtlebot2 as tb
 from turtlescout.commands.common import (
+    DEFAULT_TIME_LIMIT_S,
     EXIT_BAD_INPUT,
     EXIT_INTERRUPTED,
     for_flag,
@@ -16,6 +16,7 @@ from turtlescout.commands.common import (
     positive_float,
 )
 from turtlescout.errors import InputError
+from turtlescout.rulebook import DEFAULT_CONTEST
 
 ROBOT_GONE_S = 2.0  # ros drive ends when the robot's /scan has been gone this long
 
@@ -60,9 +61,9 @@ def register(sub) -> None:
     drive.add_argument("--governor", default="strict", choices=("strict", "scan", "off"),
                        help="speed governor (default strict)")
     drive.add_argument("--seed", type=non_negative_int, default=0, help="run seed (default 0)")
-    drive.add_argument("--time-limit", type=positive_float, default=tb.TIME_LIMIT_S,
+    drive.add_argument("--time-limit", type=positive_float, default=DEFAULT_TIME_LIMIT_S,
                        metavar="S", help="stop after this many seconds of scan time "
-                                         f"(default {tb.TIME_LIMIT_S:.0f})")
+                                         f"(default {DEFAULT_TIME_LIMIT_S:.0f})")
     _add_ros_argument(drive)
     drive.set_defaults(func=cmd_drive)
 
@@ -158,7 +159,6 @@ def cmd_drive(args) -> int:
     from turtlescout.ros.drive_node import DriveNode
     from turtlescout.ros.graph import connect
     from turtlescout.ros.topics import TOPICS
-    from turtlescout.rulebook import DEFAULT_CONTEST
 
     with for_flag("--controller"):  # the robot's own code: loaded here, not isolated
         controller = load_controller(args.controller)

@@ -8,15 +8,17 @@ import sys
 import time
 from pathlib import Path
 
-from turtlescout import turtlebot2 as tb
 from turtlescout.commands.common import (
+    DEFAULT_TIME_LIMIT_S,
     EXIT_BAD_INPUT,
     EXIT_INTERRUPTED,
     add_gazebo_arguments,
     for_flag,
+    load_world_file,
     non_negative_int,
     port,
     positive_float,
+    with_start,
 )
 from turtlescout.contest.records import RunStatus, mapper_label
 from turtlescout.errors import InputError
@@ -67,8 +69,8 @@ def add_contest_arguments(run, governor_default: str = "strict") -> None:
                      help="contain user code (a module:Class controller or mapper, a ROS "
                           "node) in the OS-level sandbox: auto (default: where bubblewrap "
                           "works, else a warning), require, or off")
-    run.add_argument("--time-limit", type=positive_float, default=tb.TIME_LIMIT_S, metavar="S",
-                     help=f"contest length in sim seconds (default {tb.TIME_LIMIT_S:.0f})")
+    run.add_argument("--time-limit", type=positive_float, default=DEFAULT_TIME_LIMIT_S, metavar="S",
+                     help=f"contest length in sim seconds (default {DEFAULT_TIME_LIMIT_S:.0f})")
     run.add_argument("--out", type=Path, default=None,
                      help="output folder (default runs/<timestamp>/)")
     run.add_argument("--json", action="store_true", help="print metrics.json as the last line")
@@ -134,17 +136,19 @@ def _recorder(path: Path):
 
 
 def run_world(args):
-    """The arena of the flags: ``--world`` or a generated ``--arena-seed``/``--family``."""
+    """The arena of the flags: ``--world`` or a generated ``--arena-seed``/``--family``,
+    starting at ``--start`` if given (any kind of world)."""
     from turtlescout.api import resolve_world
 
     if args.world is not None:
         if args.family is not None:
             raise InputError("--family: only for a generated arena (--arena-seed), not --world")
-        return resolve_world(args.world, model_path=args.model_path, start=args.start)
-    if args.model_path or args.start is not None:
-        raise InputError("--model-path, --start: only for a Gazebo world (--world FILE.world)")
+        return load_world_file(args.world, args.model_path, args.start)
+    if args.model_path:
+        raise InputError("--model-path: only for a Gazebo world (--world FILE.world)")
     with for_flag("--family"):
-        return resolve_world(0 if args.arena_seed is None else args.arena_seed, args.family)
+        world = resolve_world(0 if args.arena_seed is None else args.arena_seed, args.family)
+    return with_start(world, args.start)
 
 
 def cmd_run(args) -> int:
@@ -207,6 +211,8 @@ def report_result(result, args, out: Path, who: str) -> int:
     """
     m = result.metrics
     _print_summary(m, out)
+    if m.get("enclosed") is False:
+        _warn_unenclosed(m)
     if args.json:
         print(json.dumps(m))
     if result.status == RunStatus.CONTROLLER_ERROR:
@@ -224,6 +230,19 @@ def report_result(result, args, out: Path, who: str) -> int:
               file=sys.stderr)
         return 1
     return 0
+
+
+def _warn_unenclosed(m: dict) -> None:
+    """Say on stderr, in one line, that the world's free space is open to the outside
+    (``"enclosed": false`` in ``metrics.json``): its explorable area, and so its
+    coverage, is a clipped box, not a room."""
+    from turtlescout.world.visibility import UNENCLOSED_MARGIN
+
+    sys.stdout.flush()  # after the summary, where both go to one terminal
+    print(f"turtlescout: warning: {m['world']} is not enclosed: the free space around the "
+          f"start is open to the outside, so the explorable area is clipped to "
+          f"{UNENCLOSED_MARGIN:g} m around the obstacles and the start "
+          f"(\"enclosed\": false in metrics.json)", file=sys.stderr)
 
 
 def _fmt_time(v) -> str:

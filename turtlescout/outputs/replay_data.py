@@ -19,8 +19,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from turtlescout import turtlebot2 as tb
 from turtlescout.msgs import OccupancyGrid
+from turtlescout.rulebook import DEFAULT_CONTEST
 
 if TYPE_CHECKING:
     from turtlescout.contest.observers import StepFrame
@@ -74,6 +74,7 @@ class ReplayData:
     est_pose: list[tuple[float, float, float]] = field(default_factory=list)
     scan: list[np.ndarray] = field(default_factory=list)  # uint8 per capture
     scan_angles: np.ndarray | None = None
+    scan_offset: float = 0.0  # m, the scan's origin ahead of the base centre
     segments: list[MapGeometry] = field(default_factory=list)
     updates: list[MapUpdate] = field(default_factory=list)
     events: list[dict] = field(default_factory=list)
@@ -94,7 +95,7 @@ class ReplayData:
             "scanAngles": [] if self.scan_angles is None else
             [round(float(a), 4) for a in self.scan_angles],
             "scanStep": SCAN_STEP_M,
-            "scanOffset": tb.SCAN_OFFSET_X,
+            "scanOffset": self.scan_offset,
             "scan": _b64(scan),
             "map": self._map_dict(),
             "events": self.events,
@@ -183,7 +184,7 @@ class ReplayRecorder:
         self.map_period_s0 = map_period_s
         self._reset()
 
-    def _reset(self, time_limit_s: float = tb.TIME_LIMIT_S) -> None:
+    def _reset(self, time_limit_s: float = DEFAULT_CONTEST.rules.time_limit_s) -> None:
         self.data = ReplayData()
         self.map_period_s = self.map_period_s0
         self._time_limit = max(time_limit_s, 1.0)
@@ -196,6 +197,7 @@ class ReplayRecorder:
 
     def on_start(self, config: RunConfig) -> None:
         self._reset(config.time_limit_s)
+        self.data.scan_offset = config.robot.scan.offset_x
 
     def on_step(self, frame: StepFrame) -> None:
         t = frame.time

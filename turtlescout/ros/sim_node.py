@@ -32,7 +32,6 @@ from dataclasses import dataclass, field
 from multiprocessing.connection import Connection
 from pathlib import Path
 
-from turtlescout import turtlebot2 as tb
 from turtlescout.errors import InputError
 from turtlescout.msgs import Observation, Twist
 from turtlescout.robot.controllers.base import ControllerInfo
@@ -40,6 +39,7 @@ from turtlescout.robot.controllers.isolated import STDERR_FD
 from turtlescout.ros.relay import STOP_GRACE_S, TERM_GRACE_S, RelayFailed, RelayGraph
 from turtlescout.ros.topics import TopicMap, robot_transforms
 from turtlescout.ros.transport import RosGraph
+from turtlescout.rulebook import DEFAULT_CONTEST
 from turtlescout.sandbox import Limits, check_sandbox, limit_hit, spawn, stop
 from turtlescout.sandbox.bwrap import HOME, package_parent
 
@@ -68,7 +68,7 @@ class CommandLog:
     count: int = 0
 
 
-def node_limits(time_limit_s: float = tb.TIME_LIMIT_S) -> Limits:
+def node_limits(time_limit_s: float = DEFAULT_CONTEST.rules.time_limit_s) -> Limits:
     """A node's sandbox limits: 4 GiB, four busy cores' CPU time over the contest (at
     least 1800 s), and 512 tasks (a ROS node has many threads)."""
     return Limits(memory_bytes=4 << 30, cpu_seconds=max(1800, int(4 * time_limit_s)),
@@ -268,6 +268,7 @@ class RosNodeController:
 
     def reset(self, info: ControllerInfo) -> None:
         """Advertise the robot's topics, listen for commands, wait for the node."""
+        self._cmd_timeout_s = info.robot.base.cmd_timeout_s
         g, t = self.graph, self.topics
         self._pub = {
             "scan": g.advertise(t.scan, "scan"),
@@ -347,6 +348,6 @@ class RosNodeController:
             if answered and new_scan:
                 self.latencies_s.append(time.perf_counter() - sent)
         log = self.commands
-        if log.sim_time < 0 or obs.time - log.sim_time > tb.CMD_TIMEOUT_S:
-            return Twist()  # the Kobuki's command timeout
+        if log.sim_time < 0 or obs.time - log.sim_time > self._cmd_timeout_s:
+            return Twist()  # the base's command timeout (the Kobuki's: 0.6 s)
         return log.latest
