@@ -87,3 +87,23 @@ def test_the_2021_profile_is_the_courses():
     assert (rules.max_speed, rules.near_speed, rules.near_clearance) == (0.25, 0.1, 0.3)
     assert (rules.time_limit_s, rules.control_period_s) == (900.0, 0.1)
     assert contest_profile(profile) is profile
+
+
+def test_the_controllers_start_is_no_part_of_the_contests_wall_time(monkeypatch):
+    # A ROS node that takes long to join: the contest's wall time (and its real-time
+    # factor) starts once the controller is ready. The clock is moved, not waited for.
+    import time
+
+    from turtlescout.contest import runner
+
+    real = time.perf_counter
+    offset = [0.0]
+    monkeypatch.setattr(runner.time, "perf_counter", lambda: real() + offset[0])
+
+    class SlowToJoin(Fast):
+        def reset(self, info):
+            super().reset(info)
+            offset[0] += 1000.0  # as if it waited 1000 s
+
+    m = play(0, SlowToJoin(0.0), "odometry", time_limit_s=2.0).metrics
+    assert m["wall_time_s"] < 500.0 and m["realtime_factor"] > 0.002

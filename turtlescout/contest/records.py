@@ -130,7 +130,7 @@ class Metrics(RefereeSummary):
     seed: int
     time_limit_s: float
     sim_time_s: float
-    wall_time_s: float
+    wall_time_s: float  # without the controller's start (reset(), a ROS node joining)
     realtime_factor: float  # sim over wall time
     coverage: float  # fraction of the explorable area the final map knows
     explorable_m2: float

@@ -104,9 +104,14 @@ class Contest:
         if it fails)."""
         self.watchers.on_start(self.config)
         cfg = self.config
-        with self._controller_faults("reset()"):
-            self.stack = robot_stack(self.controller, self.mapper, seed=cfg.seed,
-                                     rules=cfg.rules, robot=cfg.robot, governor=cfg.governor)
+        started = time.perf_counter()
+        try:
+            with self._controller_faults("reset()"):
+                self.stack = robot_stack(self.controller, self.mapper, seed=cfg.seed,
+                                         rules=cfg.rules, robot=cfg.robot,
+                                         governor=cfg.governor)
+        finally:  # the controller's start (a ROS node joining) is no part of the contest's
+            self.start_wall += time.perf_counter() - started
 
     @property
     def time_up(self) -> bool:
