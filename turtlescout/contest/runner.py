@@ -15,6 +15,7 @@ import signal
 import time
 import traceback
 from collections.abc import Callable, Sequence
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -27,7 +28,7 @@ from turtlescout.contest.records import (
     RunStatus,
     TrajectoryRow,
 )
-from turtlescout.contest.referee import Referee
+from turtlescout.contest.referee import Bump, Referee
 from turtlescout.contest.scoring import Scorer, first_time_reaching
 from turtlescout.contest.signals import StopSignals, signal_name
 from turtlescout.descriptions import RobotDescription
@@ -55,6 +56,14 @@ COVERAGE_PERIOD_S = 1.0
 AFTER_LIMIT_S = 2.0  # keep simulating this long after the stop, to see if it still moves
 
 Progress = Callable[[float, float, float], None]
+
+
+@dataclass(frozen=True)
+class StepEvents:
+    """What the referee saw over some steps (:meth:`Contest.events_since`)."""
+
+    violation_s: float  # of speed violation
+    bumps: tuple[Bump, ...]  # new contact episodes (``visible``: collisions)
 
 
 class Contest:
@@ -98,6 +107,7 @@ class Contest:
         self._obs: Observation | None = None
         self._next_coverage = 0.0
         self._bumps_seen = 0
+        self._events_bumps = 0  # (events_since's own count)
 
     def start(self) -> None:
         """Tell the observers, and reset the controller (raises :class:`ControllerError`
@@ -177,6 +187,37 @@ class Contest:
         rec.referee.observe(sim.advance(self.period_s))
         self.steps_left -= 1
         return cmd
+
+    # -- what a caller that steps the contest itself (the Gymnasium env) may read --------
+    @property
+    def scorer(self) -> Scorer:
+        """The run's scorer (coverage, the explorable area)."""
+        return self.record.scorer
+
+    def mark(self) -> int:
+        """A bookmark in the referee's samples, for :meth:`events_since`."""
+        return self.record.referee.sample_count
+
+    def events_since(self, mark: int) -> StepEvents:
+        """What the referee saw since ``mark``: seconds of speed violation and the new
+        contact episodes (collisions and low-wall bumps)."""
+        referee = self.record.referee
+        new = tuple(referee.bumps[self._events_bumps:])
+        self._events_bumps = len(referee.bumps)
+        return StepEvents(referee.violation_s(mark), new)
+
+    def true_pose(self) -> Pose2D:
+        """The robot's true pose in the world (ground truth: for pictures and scores)."""
+        truth = self.sim.truth()
+        return Pose2D(truth.x, truth.y, truth.yaw)
+
+    def close(self, status: RunStatus = RunStatus.COMPLETED,
+              error: str | None = None) -> RunRecord:
+        """End the run as :func:`run_contest` does: at the time limit the referee sees
+        the stop (:meth:`stop_at_limit`), then :meth:`finish`; the record."""
+        if status == RunStatus.COMPLETED and self.time_up:
+            self.stop_at_limit()
+        return self.finish(status, error)
 
     def stop_at_limit(self) -> None:
         """Time is up: command zero and let the referee see whether the robot still moves."""

@@ -221,9 +221,7 @@ class ExploreEnv(gymnasium.Env):
         self._renderer = None
         contest.start()
         self._obs = obs = contest.sense()
-        scorer = contest.record.scorer
-        self._coverage = scorer.coverage(obs.map) if obs.map is not None else 0.0
-        self._bumps_seen = 0
+        self._coverage = contest.scorer.coverage(obs.map) if obs.map is not None else 0.0
         self._collisions = self._low_bumps = 0
         self._violation_s = 0.0
         self._done = False
@@ -243,25 +241,23 @@ class ExploreEnv(gymnasium.Env):
         if not np.all(np.isfinite(a)):
             raise ValueError(f"action: must be finite, got {a.tolist()}")
         a = np.clip(a, self.action_space.low, self.action_space.high)
-        referee, scorer = contest.record.referee, contest.record.scorer
-        first_sample = referee.sample_count
+        scorer = contest.scorer
+        mark = contest.mark()
         cmd = contest.act(Twist(float(a[0]), float(a[1])))
         self._obs = obs = contest.sense()
         truncated = contest.time_up
         metrics = None
         if truncated:  # as run_contest ends a run: the referee sees the stop too
-            contest.stop_at_limit()
-            metrics = contest.finish(RunStatus.COMPLETED).metrics
+            metrics = contest.close(RunStatus.COMPLETED).metrics
             self._done = True
         coverage = scorer.coverage(obs.map) if obs.map is not None else 0.0
         new_m2 = (coverage - self._coverage) * scorer.explorable_m2
         self._coverage = coverage
-        violation = referee.violation_s(first_sample)
+        events = contest.events_since(mark)
+        violation = events.violation_s
         self._violation_s += violation
-        new_bumps = referee.bumps[self._bumps_seen:]
-        self._bumps_seen = len(referee.bumps)
-        collisions = sum(1 for b in new_bumps if b.visible)
-        low_bumps = len(new_bumps) - collisions
+        collisions = sum(1 for b in events.bumps if b.visible)
+        low_bumps = len(events.bumps) - collisions
         self._collisions += collisions
         self._low_bumps += low_bumps
         penalty = (collisions * self.collision_penalty + low_bumps * self.low_wall_bump_penalty
@@ -281,12 +277,10 @@ class ExploreEnv(gymnasium.Env):
         if self._renderer is None:
             from turtlescout.gym.render import FrameRenderer
 
-            self._renderer = FrameRenderer(contest.record.scorer)
+            self._renderer = FrameRenderer(contest.scorer)
         obs = self._obs
-        truth = contest.sim.truth()
-        start = self.world.start
-        estimate = start.compose(obs.best_pose())
-        return self._renderer.frame(obs.map, Pose2D(truth.x, truth.y, truth.yaw), estimate)
+        estimate = self.world.start.compose(obs.best_pose())
+        return self._renderer.frame(obs.map, contest.true_pose(), estimate)
 
     def close(self):
         self._contest = None
@@ -317,7 +311,7 @@ class ExploreEnv(gymnasium.Env):
         }
 
     def _info(self, obs: Observation, new_m2: float, penalty: float, cmd: Twist) -> dict:
-        area = self._contest.record.scorer.explorable_m2
+        area = self._contest.scorer.explorable_m2
         return {
             "time": float(obs.time),
             "coverage": float(self._coverage),
