@@ -338,3 +338,154 @@ def foxglove():
     ``start_cli``/``stop`` for a ``turtlescout`` child process serving one."""
     return SimpleNamespace(SUBPROTOCOL=SUBPROTOCOL, WANTED=WANTED, ProtoSchema=ProtoSchema,
                            collect=collect, enough=enough, start_cli=start_cli, stop=stop)
+
+
+# -- the fast subset: `python3 -m pytest -m "not slow"` (docs/testing.md) ---------------------
+
+# Whole files marked slow: they build or start ROS nodes (where ROS is there to run them).
+SLOW_FILES = ("test_ros1.py", "test_ros2.py", "test_kobuki_msgs.py", "ros2/")
+# The tests that took 6 s or more on 2 busy cores (every case of a parametrized one), and
+# those whose long module fixture only slow tests share otherwise.
+SLOW_TESTS = {
+    "test_api.py": (
+        "test_same_seed_same_run",
+    ),
+    "test_bench.py": (
+        "test_dask_local_cluster_gives_the_same_results_as_local_processes",
+        "test_failing_and_hung_controllers_are_recorded_and_the_others_complete",
+        "test_rerun_skips_done_jobs_and_report_rebuilds_the_summary",
+        "test_sigterm_midway_then_rerun_finishes_the_rest",
+        "test_small_sweep_writes_every_file_with_consistent_counts",
+    ),
+    "test_bench_hardening.py": (
+        "test_a_killed_bench_leaves_no_lock_behind",
+        "test_a_resumed_sweep_with_another_governor_or_scan_noise_plays_again",
+        "test_a_second_bench_into_the_same_folder_exits_2_naming_the_first",
+        "test_a_stopped_worker_is_caught_by_the_job_timeout",
+        "test_a_stopped_worker_is_caught_without_a_job_timeout",
+        "test_one_bad_world_in_a_folder_is_that_jobs_error_and_the_others_play",
+    ),
+    "test_cli.py": (
+        "test_ctrl_c_ends_cleanly_with_all_outputs",
+        "test_faulty_controller_still_yields_all_outputs",
+        "test_run_writes_every_output_and_json_last_line",
+        "test_same_seed_same_run",
+    ),
+    "test_controller_reference.py": (
+        "test_a_controller_written_from_the_reference_plays",
+    ),
+    "test_families.py": (
+        "test_blind_start",
+        "test_cluttered",
+        "test_corridors",
+        "test_deterministic_named_and_round_trips",
+        "test_lowwall_heavy",
+        "test_rounding_start_and_reach",
+        "test_small",
+        "test_thin_walls",
+    ),
+    "test_frontier.py": (
+        "test_does_not_chase_a_frontier_behind_a_gap_narrower_than_the_robot",
+        "test_explores_what_is_behind_a_narrow_field_of_view_start",
+        "test_goal_does_not_flip_flop_between_two_equal_frontiers",
+        "test_low_wall_across_a_passage_is_bumped_marked_and_planned_around",
+    ),
+    "test_frontier_starts.py": (
+        "test_explores_from_a_corner_facing_it",
+        "test_explores_from_a_start_facing_an_obstacle_in_the_blind_zone",
+        "test_explores_from_a_start_touching_a_low_wall",
+        "test_explores_from_the_end_of_a_narrow_dead_end",
+    ),
+    "test_gazebo.py": (
+        "test_frontier_explores_a_saved_room",
+    ),
+    "test_gmapping_corridor.py": (
+        "test_a_gyro_covariance_holds_the_heading_through_a_u_turn",
+    ),
+    "test_gmapping_faithful.py": (
+        "test_a_faithful_run_names_its_mapper_and_profile",
+        "test_optimize_is_gmappings_hill_climb",
+    ),
+    "test_gym.py": (
+        "test_async_vector_env_of_two_steps_in_batches",
+    ),
+    "test_hardening.py": (
+        "test_a_controller_that_exits_or_misbehaves_is_a_controller_error",
+        "test_sigterm_is_an_interruption_with_every_output_and_a_closed_mcap",
+    ),
+    "test_html_report.py": (
+        "test_replay_in_headless_chromium",
+        "test_report_is_one_self_contained_file",
+    ),
+    "test_isolated.py": (
+        "test_a_controller_cannot_print_on_the_contests_stdout",
+        "test_the_frontier_explorer_plays_the_same_in_its_own_process",
+    ),
+    "test_isolated_mapper.py": (
+        "test_a_user_mapper_plays_the_same_in_its_own_process",
+        "test_a_user_mapper_that_dies_hangs_or_answers_nonsense_is_a_controller_error",
+        "test_a_user_mapper_that_raises_is_a_controller_error",
+    ),
+    "test_live.py": (
+        "test_live_view_streams_map_scan_and_transforms",
+    ),
+    "test_live_hardening.py": (
+        "test_run_live_stderr_stays_clean_when_a_client_leaves",
+    ),
+    "test_mcap.py": (
+        "test_a_killed_run_leaves_the_chunks_written_so_far",
+        "test_interrupted_run_leaves_a_complete_recording",
+        "test_recording_holds_every_channel_with_plausible_counts_in_time_order",
+    ),
+    "test_readme.py": (
+        "test_readme_python_api_example_runs",
+    ),
+    "test_referee_tamper.py": (
+        "test_honest_bumping_and_scraping_is_not_tampering",
+    ),
+    "test_rosbag_record.py": (
+        "test_a_killed_run_leaves_a_bag_that_rosbag_reindex_repairs",
+        "test_an_interrupted_run_leaves_a_closed_bag",
+        "test_cli_records_a_ros1_bag_and_a_ros2_bag_inside_out",
+    ),
+    "test_run_safety.py": (
+        "test_a_controller_outside_the_sandbox_that_signals_the_contest_loses_nothing",
+        "test_a_recording_inside_the_run_folder_survives_a_rerun",
+        "test_a_reused_out_folder_keeps_no_stale_output_but_keeps_the_users_files",
+        "test_a_signal_while_the_outputs_are_written_waits_for_them",
+        "test_a_terminal_that_hangs_up_ends_the_run_with_129_and_every_output",
+        "test_only_a_time_within_the_contest_is_recorded_as_explored_at",
+        "test_sighup_ends_a_cli_run_with_129_and_every_output",
+        "test_signals_whose_default_kills_end_the_contest_as_interrupted",
+    ),
+    "test_sandbox.py": (
+        "test_5_signals_cannot_touch_the_contest",
+        "test_a_cpu_hog_hits_the_cpu_time_limit",
+    ),
+    "test_sim.py": (
+        "test_odometry_realistic_drifts_at_least_one_percent",
+    ),
+    "test_team7.py": (
+        "test_dead_end_leaves_the_way_it_came",
+    ),
+    "test_world_hardening.py": (
+        "test_a_deeply_nested_collada_mesh_is_skipped",
+        "test_devices_and_pipes_are_refused",
+        "test_too_many_obstacles_in_yaml",
+        "test_user_text_is_drawn_as_it_is",
+    ),
+    "test_world_limits.py": (
+        "test_fuzzed_world_files_load_or_fail_in_one_line",
+    ),
+}
+
+
+def pytest_collection_modifyitems(config, items):
+    """Mark the tests of SLOW_FILES and SLOW_TESTS ``slow``."""
+    for item in items:
+        if not item.path.is_relative_to(TESTS):
+            continue
+        where = item.path.relative_to(TESTS).as_posix()
+        name = getattr(item, "originalname", item.name)
+        if where.startswith(SLOW_FILES) or name in SLOW_TESTS.get(where, ()):
+            item.add_marker(pytest.mark.slow)
