@@ -101,20 +101,19 @@ def cli_argvs(path: str, out: Path) -> list[list[str]]:
 ALIAS_MESSAGE = "YAML anchors and aliases (&name, *name) are not allowed in world files"
 
 
-@pytest.mark.parametrize(
-    ("text", "where"),
-    [
-        (billion_laughs() + GOOD.replace("format: turtlescout-world/1", "format: *l9"),
-         "line 1, column 5"),
-        (billion_laughs() + GOOD.replace("shape: box", "shape: *l9"), "line 1, column 5"),
-        # the alias alone, with its anchor further down, is refused where it stands
-        (GOOD.replace("shape: box", "shape: *l9") + billion_laughs(), "line 5, column 13"),
-        (GOOD.replace("{x: 0, y: 0,", "{x: &zero 0, y: *zero,"), "line 3, column 12"),
-        (GOOD.replace("start: {x: 0, y: 0, yaw_deg: 0}",
-                      "base: &b {x: 0, y: 0}\nstart: {<<: *b, yaw_deg: 0}"), "line 3, column 7"),
-    ],
-    ids=["bomb-in-format", "bomb-in-shape", "alias-first", "scalar-anchor", "merge-alias"],
-)
+ALIAS_CASES = [  # (text, where the refusal points)
+    (billion_laughs() + GOOD.replace("format: turtlescout-world/1", "format: *l9"),
+     "line 1, column 5"),
+    (billion_laughs() + GOOD.replace("shape: box", "shape: *l9"), "line 1, column 5"),
+    # the alias alone, with its anchor further down, is refused where it stands
+    (GOOD.replace("shape: box", "shape: *l9") + billion_laughs(), "line 5, column 13"),
+    (GOOD.replace("{x: 0, y: 0,", "{x: &zero 0, y: *zero,"), "line 3, column 12"),
+    (GOOD.replace("start: {x: 0, y: 0, yaw_deg: 0}",
+                  "base: &b {x: 0, y: 0}\nstart: {<<: *b, yaw_deg: 0}"), "line 3, column 7"),
+]
+ALIAS_IDS = ["bomb-in-format", "bomb-in-shape", "alias-first", "scalar-anchor", "merge-alias"]
+
+
 class YamlWork:
     """Counts what the world loader does: the nodes it composes, the objects it builds."""
 
@@ -149,20 +148,7 @@ def nodes_up_to(text: str, line: int, column: int) -> int:
     return count
 
 
-@pytest.mark.parametrize(
-    ("text", "where"),
-    [
-        (billion_laughs() + GOOD.replace("format: turtlescout-world/1", "format: *l9"),
-         "line 1, column 5"),
-        (billion_laughs() + GOOD.replace("shape: box", "shape: *l9"), "line 1, column 5"),
-        # the alias alone, with its anchor further down, is refused where it stands
-        (GOOD.replace("shape: box", "shape: *l9") + billion_laughs(), "line 5, column 13"),
-        (GOOD.replace("{x: 0, y: 0,", "{x: &zero 0, y: *zero,"), "line 3, column 12"),
-        (GOOD.replace("start: {x: 0, y: 0, yaw_deg: 0}",
-                      "base: &b {x: 0, y: 0}\nstart: {<<: *b, yaw_deg: 0}"), "line 3, column 7"),
-    ],
-    ids=["bomb-in-format", "bomb-in-shape", "alias-first", "scalar-anchor", "merge-alias"],
-)
+@pytest.mark.parametrize(("text", "where"), ALIAS_CASES, ids=ALIAS_IDS)
 def test_aliases_are_refused_before_anything_expands(tmp_path, monkeypatch, text, where):
     path = write(tmp_path, monkeypatch, text)
     work = YamlWork(monkeypatch)
