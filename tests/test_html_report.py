@@ -11,6 +11,7 @@ import pytest
 
 from turtlescout import play
 from turtlescout.cli import main
+from turtlescout.descriptions import TURTLEBOT2
 from turtlescout.msgs import OccupancyGrid
 from turtlescout.outputs.html_report import DATA_MARKER, report_template
 from turtlescout.outputs.replay_data import ReplayRecorder, grid_codes
@@ -73,7 +74,7 @@ def test_map_deltas_replay_to_the_final_map():
 
 def test_a_restless_map_cannot_bloat_the_replay():
     recorder = ReplayRecorder()
-    recorder.on_start(SimpleNamespace(time_limit_s=900.0))
+    recorder.on_start(SimpleNamespace(time_limit_s=900.0, robot=TURTLEBOT2))
     truth = SimpleNamespace(x=0.0, y=0.0, yaw=0.0)
     rng = np.random.default_rng(0)
     for k in range(9000):  # a 100 x 100 map that changes half its cells at every step
