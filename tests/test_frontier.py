@@ -7,8 +7,16 @@ import pytest
 from scipy import ndimage
 
 from turtlescout import play
-from turtlescout.msgs import OccupancyGrid
-from turtlescout.robot.controllers.frontier import Frontier, State
+from turtlescout.msgs import BumperStates, Observation, OccupancyGrid, Odometry
+from turtlescout.robot.controllers.frontier import (
+    BUMP_WALL_POINTS,
+    Frontier,
+    LookData,
+    Margins,
+    ScoutData,
+    State,
+    TravelData,
+)
 from turtlescout.robot.planning.costmap import build_costmap
 from turtlescout.robot.planning.frontiers import frontier_clusters
 from turtlescout.robot.planning.info_gain import fov_gains, ray_gains
@@ -204,3 +212,64 @@ def test_low_wall_across_a_passage_is_bumped_marked_and_planned_around(rooms):
     assert any(f.truth.x > 0.3 for f in frames)  # went through, by the open door
     assert m["coverage"] > 0.97
     assert_finished_and_still(frames, controller)
+
+
+# -- the state machine's per-state data --------------------------------------------------------
+
+
+def observe(data: np.ndarray, x: float, y: float, t: float, bumpers=None) -> Observation:
+    grid = OccupancyGrid(t, 0.05, -0.05 * data.shape[1] / 2, -0.05 * data.shape[0] / 2, data,
+                         "map")
+    return Observation(t, None, bumpers or BumperStates(), Odometry(t, x, y, 0.0), grid,
+                       Pose2D(x, y, 0.0))
+
+
+def hall_with_unseen_end() -> np.ndarray:
+    """A seen 3 x 6 m hall, its east third unseen beyond a wide opening."""
+    data = np.zeros((60, 120), dtype=np.int8)
+    data[[0, -1], :] = 100
+    data[:, [0, -1]] = 100
+    data[:, 80] = 100
+    data[20:40, 80] = 0
+    data[1:-1, 81:-1] = -1
+    return data
+
+
+def test_each_state_holds_its_own_data():
+    """Entering a state makes its data; the data leaves with the state, while what the
+    states share (the goal, the bumps, PLAN's counts) stays with the explorer."""
+    controller = Frontier()
+    assert controller.state is State.SCOUT and isinstance(controller._data, ScoutData)
+    plan_data = controller._plan_data
+    controller._started = True
+    controller.spins.append((-1.0, 0.0))  # it has looked from here
+    controller._enter(State.PLAN, 20.0)
+    controller.step(observe(hall_with_unseen_end(), -1.0, 0.0, 20.0))
+    assert controller.state is State.TRAVEL
+    travel = controller._data
+    assert isinstance(travel, TravelData) and travel.margins is Margins.FULL
+    assert controller._tier == "full"
+    assert travel.goal_since == travel.progress_at == 20.0
+    assert travel.next_replan == 20.0 + controller.params.replan_period_s
+    assert travel.best_remaining == controller.goal.travel_s > 0
+    goal = controller.goal
+    # a bump: BACKOFF holds nothing of its own; the goal and the bump wall stay
+    controller.step(observe(hall_with_unseen_end(), -1.0, 0.0, 20.5,
+                            BumperStates(center=True)))
+    assert controller.state is State.BACKOFF and controller._data is None
+    assert controller.goal is goal and len(controller.bumps) == BUMP_WALL_POINTS
+    assert controller._plan_data is plan_data
+
+
+def test_a_look_counts_what_it_reveals_from_its_own_start():
+    data = hall_with_unseen_end()
+    data[:, 80:-1] = 100  # nothing left to see ...
+    controller = Frontier()
+    controller._started = True
+    controller._enter(State.PLAN, 20.0)
+    controller.step(observe(data, -1.0, 0.0, 20.0))  # ... but not looked from here yet
+    assert controller.state is State.LOOK and controller.goal.spin
+    look = controller._data
+    assert isinstance(look, LookData)
+    assert look.known == np.count_nonzero(data != OccupancyGrid.UNKNOWN)
+    assert look.turn.spun == 0.0 and not look.turn.done

@@ -7,9 +7,11 @@ simulator is needed.
 
 from __future__ import annotations
 
+import ast
+import inspect
 import itertools
 import math
-from dataclasses import replace
+from dataclasses import fields, replace
 
 import numpy as np
 import pytest
@@ -17,8 +19,26 @@ import pytest
 from turtlescout import turtlebot2 as tb
 from turtlescout.msgs import BumperStates, LaserScan, OccupancyGrid, Odometry
 from turtlescout.robot.mapping import make_mapper
-from turtlescout.robot.mapping.gmapping import FAITHFUL, PLUS, GMappingMapper
+from turtlescout.robot.mapping.beam_thinning import EveryBeam, ThinBeams
+from turtlescout.robot.mapping.bumper_layer import BumperLayer
+from turtlescout.robot.mapping.gmapping import (
+    FAITHFUL,
+    PLUS,
+    PROFILES,
+    GMappingMapper,
+    GMappingParams,
+    NoBumperLayer,
+    with_options,
+)
+from turtlescout.robot.mapping.map_policies import FreeVisitsMap, HitsOnlyMap
+from turtlescout.robot.mapping.matchers import KernelMatching, NearestHitMatching
 from turtlescout.robot.mapping.motion_model import compose, relative
+from turtlescout.robot.mapping.odometry_policies import (
+    EveryReading,
+    EveryUpdate,
+    NoHeadingPrior,
+    OdometryYawPrior,
+)
 from turtlescout.robot.mapping.resampling import (
     effective_sample_size,
     normalized_weights,
@@ -289,3 +309,69 @@ def test_a_bumper_against_a_seen_wall_marks_nothing():
     m.update(cast(far), Odometry(0.0, *far), BumperStates())
     m.update(cast(pose, stamp=0.1), Odometry(0.1, *pose), BumperStates(center=True))
     assert not m.bumps.marked.any()
+
+
+# -- the strategies ---------------------------------------------------------------------
+FAITHFUL_STRATEGIES = {"matcher": KernelMatching, "map_policy": HitsOnlyMap,
+                       "thinning": EveryBeam, "motion": EveryReading,
+                       "heading_prior": NoHeadingPrior, "bumps": NoBumperLayer}
+PLUS_STRATEGIES = {"matcher": NearestHitMatching, "map_policy": FreeVisitsMap,
+                   "thinning": ThinBeams, "motion": EveryUpdate,
+                   "heading_prior": OdometryYawPrior, "bumps": BumperLayer}
+# the option that picks each strategy
+STRATEGY_OPTIONS = {"matcher": "nearest-hit-field", "map_policy": "free-visits",
+                    "thinning": "thin-beams", "motion": "motion-per-update",
+                    "heading_prior": "odometry-yaw-prior", "bumps": "bump-layer"}
+
+
+def strategies(m: GMappingMapper) -> dict:
+    return {slot: getattr(m, slot) for slot in FAITHFUL_STRATEGIES}
+
+
+@pytest.mark.parametrize("name", list(PROFILES))
+def test_each_profile_picks_its_strategies_once(name):
+    """A profile's strategies are chosen when the mapper is built, and kept: processing
+    scans swaps none of them."""
+    want = PLUS_STRATEGIES if "plus" in name else FAITHFUL_STRATEGIES
+    built = strategies(make_mapper(name))
+    assert {slot: type(s) for slot, s in built.items()} == want
+    params, profile = PROFILES[name]
+    m = GMappingMapper(replace(params, particles=3), seed=1, name=name, profile=profile)
+    chosen = strategies(m)
+    drive(m, straight((-0.5, -0.3), 0.35, 30))
+    assert m.stats.updates > 5
+    assert all(getattr(m, slot) is s for slot, s in chosen.items())
+    assert m.field is m.matcher.field and m.matcher_settings is m.matcher.settings
+    assert (m.published is None) == ("plus" in name)
+
+
+@pytest.mark.parametrize("slot", list(STRATEGY_OPTIONS))
+def test_each_option_picks_only_its_own_strategy(slot):
+    m = GMappingMapper(with_options(STRATEGY_OPTIONS[slot], particles=2))
+    want = {**FAITHFUL_STRATEGIES, slot: PLUS_STRATEGIES[slot]}
+    assert {s: type(v) for s, v in strategies(m).items()} == want
+
+
+def test_no_per_scan_step_reads_an_option_flag():
+    """The options that change the algorithm are read once, in ``__init__``: every other
+    method of the mapper calls the strategies instead."""
+    flags = {f.name for f in fields(GMappingParams) if f.type in (bool, "bool")}
+    assert "nearest_hit_field" in flags and len(flags) == 7
+    tree = ast.parse(inspect.getsource(GMappingMapper))
+    reads = {
+        (method.name, node.attr)
+        for method in tree.body[0].body if isinstance(method, ast.FunctionDef)
+        for node in ast.walk(method)
+        if isinstance(node, ast.Attribute) and node.attr in flags
+    }
+    assert reads and {name for name, _ in reads} == {"__init__"}
+
+
+def test_every_beam_counts_repeats_and_thinned_beams_count_each_cell_once():
+    flat, hit_flat = np.array([2, 2, 5, 5]), np.array([5, 5])
+    every = (np.zeros(8, np.float32), np.zeros(8, np.float32))
+    EveryBeam().count(*every, flat, hit_flat)
+    assert every[0][5] == 2 and every[1][2] == 2 and every[1][5] == 2
+    thin = (np.zeros(8, np.float32), np.zeros(8, np.float32))
+    ThinBeams(0.05, 0.5, 1.0).count(*thin, flat, hit_flat)
+    assert thin[0][5] == 1 and thin[1][2] == 1 and thin[1][5] == 1

@@ -26,6 +26,11 @@ travelled to with those margins). Boxed in by unknown
 cells (a corner whose room lies beyond the scan's range), it plans as if they were
 free. Travel times use the speeds the governor will really allow
 (``ControllerInfo.governor``).
+
+Each state's own data lives in a small object (:class:`BlindBackoffData`,
+:class:`ScoutData`, :class:`LookData`, :class:`TravelData`, made when the state is
+entered; :class:`PlanData`, PLAN's counts kept across its visits); the explorer's
+own attributes are what the states share.
 """
 
 from __future__ import annotations
@@ -33,6 +38,7 @@ from __future__ import annotations
 import enum
 import math
 from dataclasses import dataclass, field, replace
+from typing import TypeVar
 
 import numpy as np
 
@@ -50,10 +56,43 @@ from turtlescout.robot.safety.governor import scan_clearance
 # A bump wall's points lie 3 cm beyond the body edge: the middle of the segment
 # marked in the costmap. (The governor remembers its bump points 1 cm nearer; nothing
 # records why they differ.)
-BUMP_RADIUS = tb.BASE_RADIUS + 0.03
-# Points of the wall segment marked at a bump. ``_do_plan`` removes exactly these
-# again (keeping the contact point) when the guessed wall may have cut the robot off.
+BUMP_RADIUS_MARGIN_M = 0.03  # m beyond the base radius
+BUMP_RADIUS = tb.BASE_RADIUS + BUMP_RADIUS_MARGIN_M
+# Points of the wall segment marked at a bump: 5 cm (a map cell) apart along the
+# default 0.6 m segment. ``_do_plan`` removes exactly these again (keeping the contact
+# point) when the guessed wall may have cut the robot off.
 BUMP_WALL_POINTS = 13
+
+# Margins of FrontierParams' defaults, beyond the base radius (m):
+SWEPT_MARGIN_M = 0.07  # the swept strip's half width: about the costmap's inflation
+SWEPT_REACH_M = 0.10  # how far ahead of the body edge the swept strip reaches (tuned)
+CELL_SURFACE_M = 0.035  # half a 5 cm cell's diagonal: an obstacle cell's surface may
+# lie this far from its centre
+SLAM_ERROR_M = 0.015  # the SLAM's position error, give or take
+BARE_SWEPT_MARGIN_M = 0.02  # the swept strip's half width with bare margins (tuned)
+BLIND_CONE_DEG = 5.0  # degrees either side of straight ahead: the beams that must
+# return for the start to count as seen (tuned)
+
+FULL_TURN_RAD = 2 * math.pi  # a look round
+LEFT = 1.0  # the sign of a counter-clockwise turn: the first recovery turn, and the way
+# to turn in place when the path has no preference
+BLIND_BACKOFF_MIN_M = 0.05  # m: a blind start backs off at least this far before the
+# scan's all-clear ends it (tuned)
+HEADING_TOLERANCE_RAD = 0.1  # rad (6°): a look faces its heading to within this (tuned)
+LOOK_TURN_GAIN = 2.0  # 1/s: turn rate per rad of heading error when facing a look (tuned)
+LOOK_MIN_TURN_RATE = 0.2  # rad/s added, so that the last degrees do not crawl (tuned)
+SAME_GOAL_M = 0.03  # m: a ranked view this near the goal is the goal (views lie at
+# cell centres, 5 cm apart)
+BOXED_IN_TRIES = 3  # recoveries in a row out of a pocket before it may finish (tuned)
+POCKET_FRACTION = 0.25  # the plan reaches less than this of the costmap's
+# traversable cells: the robot is in a pocket (tuned)
+KNOWN_NEAR_RADIUS_M = 1.0  # m: the neighbourhood whose known cells date a blacklisting
+SEGMENT_STEP_CELLS = 0.5  # cells: a straight-line check samples every half cell, so it
+# cannot step over a cell
+MIN_SEGMENT_SAMPLES = 2  # both ends of a straight line
+NO_CELL = (-1, -1)  # TravelTimes.start when no traversable cell is near the robot
+NO_UNKNOWN_CLEARANCE = -1.0  # m: below any distance, so views may lie next to unknown
+# cells (the optimistic plan takes them for free)
 
 
 @dataclass(frozen=True)
@@ -82,18 +121,18 @@ class FrontierParams:
     look_timeout_s: float = 15.0
     # No driving ahead while a mapped obstacle is in the corridor the disk would sweep.
     # Wall ends map short by a cell or two, so the strip is about as wide as the inflation.
-    swept_half_width: float = tb.BASE_RADIUS + 0.07
-    swept_length: float = tb.BASE_RADIUS + 0.10
+    swept_half_width: float = tb.BASE_RADIUS + SWEPT_MARGIN_M
+    swept_length: float = tb.BASE_RADIUS + SWEPT_REACH_M
     # Bare margins: the robot radius from wherever an obstacle cell's surface may be
     # (half a cell's diagonal, 3.5 cm, from its centre) give or take the SLAM's 1.5 cm;
     # the swept strip shrinks to match.
-    bare_inflation: float = tb.BASE_RADIUS + 0.035 + 0.015
+    bare_inflation: float = tb.BASE_RADIUS + CELL_SURFACE_M + SLAM_ERROR_M
     bare_unknown_clearance: float = tb.BASE_RADIUS
-    bare_swept_half_width: float = tb.BASE_RADIUS + 0.02
+    bare_swept_half_width: float = tb.BASE_RADIUS + BARE_SWEPT_MARGIN_M
     # Start: back off while the scan may face a blind-zone obstacle (see
     # ``_too_near_to_look``), a short way at most, then spin.
     blind_clearance: float = 0.1
-    blind_cone: float = math.radians(5.0)
+    blind_cone: float = math.radians(BLIND_CONE_DEG)
     blind_backoff_speed: float = 0.05
     blind_backoff_max_m: float = 0.2  # nothing seen, or something at the body: far enough
     # to see a face 0.2 m ahead of the centre
@@ -123,6 +162,70 @@ class State(enum.Enum):
     FINISHED = "finished"
 
 
+class Margins(enum.StrEnum):
+    """The margins a plan keeps (see :meth:`Frontier._plan`)."""
+
+    FULL = "full"  # the costmap's full margins
+    BARE = "bare"  # only the bare robot radius (``bare_inflation``)
+    OPTIMISTIC = "optimistic"  # bare margins, unknown cells free
+
+
+# -- each state's own data ----------------------------------------------------------------
+@dataclass
+class FullTurn:
+    """The turning counted by a look round (rad), from the odometry's yaw."""
+
+    spun: float = 0.0
+    last_yaw: float | None = None
+    done: bool = False  # the full turn was counted (and remembered in ``Frontier.spins``)
+
+
+@dataclass
+class BlindBackoffData:
+    """BLIND_BACKOFF: where the run started, and how far the backoff may go."""
+
+    start_xy: tuple[float, float]  # odometry frame (m)
+    blind: bool  # the scan saw nothing, or something at the body: the longer limit
+
+
+@dataclass
+class ScoutData:
+    """SCOUT: the first look round."""
+
+    turn: FullTurn = field(default_factory=FullTurn)
+
+
+@dataclass
+class LookData:
+    """LOOK: the look round (or turn to the goal's heading) and what it revealed."""
+
+    turn: FullTurn = field(default_factory=FullTurn)
+    known: int | None = None  # known cells when the look started (None: not counted yet)
+
+
+@dataclass
+class TravelData:
+    """TRAVEL: the margins the goal was found with, and the progress toward it."""
+
+    margins: Margins
+    goal_since: float  # s: when the goal was chosen (no voluntary switch for commit_s)
+    next_replan: float  # s
+    best_remaining: float  # s: the shortest travel time left seen so far
+    progress_at: float  # s: when that last improved by progress_s
+
+
+@dataclass
+class PlanData:
+    """PLAN's counts, kept across its visits."""
+
+    optimistic: int = 0  # optimistic plans in a row
+    boxed_in: int = 0  # recoveries out of a pocket in a row
+
+
+StateData = BlindBackoffData | ScoutData | LookData | TravelData | None
+D = TypeVar("D", BlindBackoffData, ScoutData, LookData, TravelData)
+
+
 @dataclass
 class Blacklisted:
     """A goal given up (no progress, or a look revealing too little) at map-frame ``(x, y)`` (m).
@@ -136,7 +239,8 @@ class Blacklisted:
     known: int  # known cells within 1 m when blacklisted
 
 
-def _known_near(grid: OccupancyGrid, x: float, y: float, radius: float = 1.0) -> int:
+def _known_near(grid: OccupancyGrid, x: float, y: float,
+                radius: float = KNOWN_NEAR_RADIUS_M) -> int:
     i, j = grid.cell_of(x, y)
     n = int(radius / grid.resolution)
     h, w = grid.data.shape
@@ -152,11 +256,27 @@ def _reachable_cells(times: TravelTimes) -> int:
 def _in_pocket(cm, times: TravelTimes) -> bool:
     """Whether the plan reaches under a quarter of its costmap's traversable cells: the
     robot is boxed into a pocket of the costmap (by a bump wall, say)."""
-    return _reachable_cells(times) < 0.25 * np.count_nonzero(cm.traversable)
+    return _reachable_cells(times) < POCKET_FRACTION * np.count_nonzero(cm.traversable)
 
 
 class Frontier:
-    """The frontier explorer; see the module docstring. Parameters: :class:`FrontierParams`."""
+    """The frontier explorer; see the module docstring. Parameters: :class:`FrontierParams`.
+
+    Attributes
+    ----------
+    state : State
+        The current state; ``status`` says what it is doing.
+    goal : Viewpoint or None
+        The view being travelled to or looked from; ``path`` the way there (m, map frame).
+    spins : list of (x, y)
+        Where full turns were completed (map frame, m).
+    bumps : list of (x, y)
+        The points marked at bumps (map frame, m), added to the costmap.
+    blacklist : list of Blacklisted
+        Goals given up.
+    explored_at_s : float or None
+        When it declared the arena explored.
+    """
 
     def __init__(self, params: FrontierParams | None = None):
         self.params = params or FrontierParams()
@@ -164,31 +284,19 @@ class Frontier:
 
     def reset(self, info: ControllerInfo) -> None:
         self.info = info
-        self.state = State.SCOUT
-        self.status = State.SCOUT.value
         self._started = False
-        self._blind_start = False  # the scan saw nothing, or something at the body
-        self._tier = "full"  # the margins the current goal was found with
-        self._optimistic = 0  # optimistic plans in a row
-        self.spins: list[tuple[float, float]] = []  # where full spins were completed
-        self._start_xy: tuple[float, float] | None = None
+        self._enter(State.SCOUT, 0.0, data=ScoutData())
+        self._plan_data = PlanData()
         self._speed, self._costmap_params = self._speeds(info.governor)
+        self.spins: list[tuple[float, float]] = []  # where full spins were completed
         self.explored_at_s: float | None = None
         self.goal: Viewpoint | None = None
         self.path: np.ndarray | None = None
         self.bumps: list[tuple[float, float]] = []
+        self._last_bump: tuple[int, tuple[float, float]] | None = None  # (start, contact)
         self.blacklist: list[Blacklisted] = []
-        self._since = 0.0
-        self._next_replan = 0.0
-        self._best_remaining = math.inf
-        self._progress_at = 0.0
-        self._reset_spin()
-        self._look_known = 0
-        self._turn_sign = 1.0
-        self._goal_since = 0.0
-        self._costmap = None
-        self._last_bump: tuple[int, tuple[float, float]] | None = None
-        self._boxed_in = 0
+        self._turn_sign = LEFT  # of the next recovery's turn
+        self._costmap = None  # the last plan's
 
     # -- helpers
     def _speeds(self, governor: str) -> tuple[float, CostmapParams]:
@@ -205,9 +313,24 @@ class Frontier:
             return p.speed, replace(p.costmap, fast_speed=p.speed, slow_speed=p.speed)
         return p.speed, p.costmap
 
-    def _enter(self, state: State, now: float, status: str | None = None) -> None:
+    def _enter(self, state: State, now: float, status: str | None = None,
+               data: StateData = None) -> None:
+        """Enter ``state`` at ``now`` with its own ``data`` (PLAN keeps its own)."""
         self.state, self._since = state, now
         self.status = status or state.value
+        self._data = data
+
+    def _data_of(self, kind: type[D]) -> D:
+        """The current state's data, a ``kind``."""
+        data = self._data
+        assert isinstance(data, kind), f"{self.state} holds {type(data).__name__}"
+        return data
+
+    @property
+    def _tier(self) -> Margins:
+        """The margins the current goal was found with (full unless travelling)."""
+        data = self._data
+        return data.margins if isinstance(data, TravelData) else Margins.FULL
 
     def _remember_bump(self, obs: Observation) -> None:
         """Mark what the bumper hit: a short wall across the bumper's bearing.
@@ -224,25 +347,26 @@ class Frontier:
             for s in np.linspace(-half, half, BUMP_WALL_POINTS):
                 self.bumps.append((px - s * math.sin(a), py + s * math.cos(a)))
 
-    def _plan(self, obs: Observation, tier: str = "full"):
+    def _plan(self, obs: Observation, tier: str = Margins.FULL):
         """Costmap, travel times and ranked viewpoints (the current goal among them).
 
-        ``tier`` is ``"full"`` (the full margins), ``"bare"`` (only the bare robot
-        radius, ``bare_inflation``: a way out of a pocket, or a last view, that the full
-        margins close off) or ``"optimistic"`` (bare margins, unknown cells free).
+        ``tier`` (a :class:`Margins`) is ``"full"`` (the full margins), ``"bare"``
+        (only the bare robot radius, ``bare_inflation``: a way out of a pocket, or a
+        last view, that the full margins close off) or ``"optimistic"`` (bare
+        margins, unknown cells free).
         """
         x, y, yaw = obs.best_pose().as_tuple()
         bumps = np.asarray(self.bumps) if self.bumps else None
         params, views = self._costmap_params, self.params.viewpoints
-        if tier != "full":
+        if tier != Margins.FULL:
             p = self.params
             params = replace(params, inflation=p.bare_inflation,
                              unknown_clearance=p.bare_unknown_clearance)
             views = replace(views, unknown_clearance=p.bare_inflation)
-        if tier == "optimistic":
+        if tier == Margins.OPTIMISTIC:
             params = replace(params, unknown_is_free=True,
                              window_margin=self.params.optimistic_window)
-            views = replace(views, unknown_clearance=-1.0)
+            views = replace(views, unknown_clearance=NO_UNKNOWN_CLEARANCE)
         cm = build_costmap(obs.map, bumps, (x, y), params)
         self._costmap = cm
         times = TravelTimes(cm, cm.cell(x, y))
@@ -267,13 +391,12 @@ class Frontier:
             return Twist()
         if not self._started:
             self._started = True
-            self._start_xy = (obs.odom.x, obs.odom.y)
-            self._reset_spin()
+            start_xy = (obs.odom.x, obs.odom.y)
             if self._too_near_to_look(obs):
-                self._blind_start = self._sees_nothing_or_near(obs)
-                self._enter(State.BLIND_BACKOFF, now)
+                self._enter(State.BLIND_BACKOFF, now,
+                            data=BlindBackoffData(start_xy, self._sees_nothing_or_near(obs)))
             else:
-                self._enter(State.SCOUT, now)
+                self._enter(State.SCOUT, now, data=ScoutData())
         if obs.bumpers.any and self.state is not State.BACKOFF:
             self._remember_bump(obs)
             self._enter(State.BACKOFF, now, "backoff: bumper")
@@ -292,12 +415,12 @@ class Frontier:
     def _do_blind_backoff(self, obs: Observation) -> Twist:
         """Back off slowly until the scan sees something, a short way at most."""
         p = self.params
-        backed = math.dist(self._start_xy, (obs.odom.x, obs.odom.y))
-        limit = p.blind_backoff_max_m if self._blind_start else p.ambiguous_backoff_max_m
-        if (not self._too_near_to_look(obs) and backed > 0.05) or backed >= limit \
-                or obs.time - self._since > p.blind_backoff_s:
-            self._reset_spin()
-            self._enter(State.SCOUT, obs.time)
+        data = self._data_of(BlindBackoffData)
+        backed = math.dist(data.start_xy, (obs.odom.x, obs.odom.y))
+        limit = p.blind_backoff_max_m if data.blind else p.ambiguous_backoff_max_m
+        if (not self._too_near_to_look(obs) and backed > BLIND_BACKOFF_MIN_M) \
+                or backed >= limit or obs.time - self._since > p.blind_backoff_s:
+            self._enter(State.SCOUT, obs.time, data=ScoutData())
             return self._do_scout(obs)
         return Twist(-p.blind_backoff_speed, 0.0)
 
@@ -322,27 +445,25 @@ class Frontier:
 
     def _do_scout(self, obs: Observation) -> Twist:
         """A full turn on the spot before the first plan."""
-        if self._spin_step(obs) and obs.time - self._since < self.params.look_timeout_s:
+        turn = self._data_of(ScoutData).turn
+        if self._spin_step(obs, turn) and obs.time - self._since < self.params.look_timeout_s:
             return Twist(0.0, self.params.viewpoints.spin_rate)
         self._enter(State.PLAN, obs.time)
         return self._do_plan(obs)
 
-    def _reset_spin(self) -> None:
-        self._look_spun, self._last_yaw, self._spin_done = 0.0, None, False
-
-    def _spin_step(self, obs: Observation) -> bool:
+    def _spin_step(self, obs: Observation, turn: FullTurn) -> bool:
         """Count the turn made since the last call; True while a full turn is not done.
 
         A completed full turn is remembered in :attr:`spins`, once.
         """
         yaw = obs.odom.yaw
-        if self._last_yaw is not None:
-            self._look_spun += abs(wrap_angle(yaw - self._last_yaw))
-        self._last_yaw = yaw
-        if self._look_spun < 2 * math.pi:
+        if turn.last_yaw is not None:
+            turn.spun += abs(wrap_angle(yaw - turn.last_yaw))
+        turn.last_yaw = yaw
+        if turn.spun < FULL_TURN_RAD:
             return True
-        if not self._spin_done:
-            self._spin_done = True
+        if not turn.done:
+            turn.done = True
             self.spins.append(obs.best_pose().as_tuple()[:2])
         return False
 
@@ -353,12 +474,13 @@ class Frontier:
 
     def _do_plan(self, obs: Observation) -> Twist:
         now = obs.time
-        self._tier = "full"
+        memory = self._plan_data
+        tier = Margins.FULL
         cm, times, ranked = self._plan(obs)
-        if times.start == (-1, -1):  # inside the full inflation (in a narrow passage, say)
-            self._tier = "bare"
-            cm, times, ranked = self._plan(obs, "bare")
-        if times.start == (-1, -1):  # boxed in by the inflation: get out first
+        if times.start == NO_CELL:  # inside the full inflation (in a narrow passage, say)
+            tier = Margins.BARE
+            cm, times, ranked = self._plan(obs, tier)
+        if times.start == NO_CELL:  # boxed in by the inflation: get out first
             self._enter(State.RECOVER, now, "recover: inside the inflation")
             return self._do_recover(obs)
         if not ranked and self._last_bump is not None:
@@ -368,29 +490,30 @@ class Frontier:
             del self.bumps[start:start + BUMP_WALL_POINTS]
             self.bumps.append(contact)
             self._last_bump = None
-            cm, times, ranked = self._plan(obs, self._tier)
+            cm, times, ranked = self._plan(obs, tier)
         if not ranked and not self._looked_here(obs):
             # Never done without a full look around from where the robot stands.
             x, y, yaw = obs.best_pose().as_tuple()
-            self.goal = Viewpoint(x, y, times.start, yaw, True, 0.0, 0.0, 0.0)
+            self.goal = Viewpoint(x, y, times.start, yaw, spin=True, gain=0.0, travel_s=0.0,
+                                  utility=0.0)
             self._start_look(now)
             return self._do_look(obs)
-        if not ranked and self._tier == "full":  # the proof: not even with bare margins
-            cm, times, ranked = self._plan(obs, "bare")
-            self._tier = "bare"
+        if not ranked and tier == Margins.FULL:  # the proof: not even with bare margins
+            tier = Margins.BARE
+            cm, times, ranked = self._plan(obs, tier)
         reach_m2 = _reachable_cells(times) * obs.map.resolution ** 2
         if (not ranked and reach_m2 < self.params.boxed_in_m2
-                and self._optimistic < self.params.optimistic_tries):
+                and memory.optimistic < self.params.optimistic_tries):
             # Boxed in by the unknown: head into it, slowly, looking ahead.
-            cm, times, ranked = self._plan(obs, "optimistic")
-            self._tier = "optimistic"
+            tier = Margins.OPTIMISTIC
+            cm, times, ranked = self._plan(obs, tier)
             if ranked:
-                self._optimistic += 1
+                memory.optimistic += 1
         elif ranked or reach_m2 >= self.params.boxed_in_m2:
-            self._optimistic = 0
-        if not ranked and _in_pocket(cm, times) and self._boxed_in < 3:
+            memory.optimistic = 0
+        if not ranked and _in_pocket(cm, times) and memory.boxed_in < BOXED_IN_TRIES:
             # Boxed into a pocket of the costmap (after a bump, say): not done yet.
-            self._boxed_in += 1
+            memory.boxed_in += 1
             self._turn_sign = -self._turn_sign
             self._enter(State.RECOVER, now, "recover: boxed in")
             return self._do_recover(obs)
@@ -399,65 +522,67 @@ class Frontier:
             self.goal, self.path = None, None
             self._enter(State.FINISHED, now, "finished: no view worth it")
             return Twist()
-        self._boxed_in = 0
-        self._set_goal(ranked[0], cm, times, now)
+        memory.boxed_in = 0
+        self._set_goal(ranked[0], cm, times, now, tier)
         return self.step(obs) if self.state is State.LOOK else self._do_travel(obs)
 
-    def _set_goal(self, goal: Viewpoint, cm, times: TravelTimes, now: float) -> None:
+    def _set_goal(self, goal: Viewpoint, cm, times: TravelTimes, now: float,
+                  tier: Margins) -> None:
+        """Head for ``goal`` (found with ``tier`` margins), or look from here."""
         self.goal = goal
-        self._goal_since = now
         cells = times.path(goal.cell)
         if len(cells) <= 1 or goal.travel_s == 0.0:
             self._start_look(now)
             return
         xs, ys = cm.centre(*np.asarray(cells).T)
         self.path = np.column_stack([xs, ys])
-        self._best_remaining = goal.travel_s
-        self._progress_at = now
-        self._next_replan = now + self.params.replan_period_s
         mode = "spin" if goal.spin else "look"
         self._enter(State.TRAVEL, now,
-                    f"travel: {mode} {goal.gain:.1f} m² in {goal.travel_s:.0f} s")
+                    f"travel: {mode} {goal.gain:.1f} m² in {goal.travel_s:.0f} s",
+                    TravelData(tier, goal_since=now,
+                               next_replan=now + self.params.replan_period_s,
+                               best_remaining=goal.travel_s, progress_at=now))
 
     def _start_look(self, now: float) -> None:
-        self._reset_spin()
-        self._look_known = -1
         g = self.goal
-        self._enter(State.LOOK, now, f"{'scouting' if g.spin else 'look'}: {g.gain:.1f} m²")
+        self._enter(State.LOOK, now, f"{'scouting' if g.spin else 'look'}: {g.gain:.1f} m²",
+                    LookData())
 
     def _do_travel(self, obs: Observation) -> Twist:
         p = self.params
         now = obs.time
         x, y, yaw = obs.best_pose().as_tuple()
         goal = self.goal
+        travel = self._data_of(TravelData)
         if math.hypot(goal.x - x, goal.y - y) < p.arrive_distance:
             self._start_look(now)
             return self._do_look(obs)
-        if now >= self._next_replan:
-            self._next_replan = now + p.replan_period_s
-            if self._tier != "full" and self._plan(obs)[2]:
+        if now >= travel.next_replan:
+            travel.next_replan = now + p.replan_period_s
+            if travel.margins != Margins.FULL and self._plan(obs)[2]:
                 return self._do_plan(obs)  # the full margins suffice again
-            cm, times, ranked = self._plan(obs, self._tier)
+            cm, times, ranked = self._plan(obs, travel.margins)
             if not ranked:
                 return self._do_plan(obs)
-            current = next((v for v in ranked if math.hypot(v.x - goal.x, v.y - goal.y) < 0.03),
-                           None)
+            current = next((v for v in ranked
+                            if math.hypot(v.x - goal.x, v.y - goal.y) < SAME_GOAL_M), None)
             best = ranked[0]
             margin = p.hysteresis + p.hysteresis_fraction * abs(current.utility) if current else 0
-            committed = now - self._goal_since < p.commit_s
+            committed = now - travel.goal_since < p.commit_s
             if current is None or (not committed and best.utility > current.utility + margin):
-                self._set_goal(best, cm, times, now)
+                self._set_goal(best, cm, times, now, travel.margins)
                 if self.state is State.LOOK:
                     return self._do_look(obs)
+                travel = self._data_of(TravelData)  # the new goal's
             else:
                 cells = times.path(current.cell)
                 if len(cells) > 1:
                     xs, ys = cm.centre(*np.asarray(cells).T)
                     self.path = np.column_stack([xs, ys])
-                if current.travel_s < self._best_remaining - p.progress_s:
-                    self._best_remaining = current.travel_s
-                    self._progress_at = now
-        if now - self._progress_at > p.stuck_after_s:
+                if current.travel_s < travel.best_remaining - p.progress_s:
+                    travel.best_remaining = current.travel_s
+                    travel.progress_at = now
+        if now - travel.progress_at > p.stuck_after_s:
             self._blacklist(obs.map, goal.x, goal.y)
             self._turn_sign = -self._turn_sign
             self._enter(State.RECOVER, now, "recover: no progress")
@@ -467,7 +592,7 @@ class Frontier:
         if cmd.linear_x > 0.0 and self._blocked_ahead(x, y, yaw):
             # A mapped obstacle in the strip ahead (a wall end mapped late, say): turn
             # toward the path in place until the strip is clear.
-            return Twist(0.0, math.copysign(p.viewpoints.turn_rate, cmd.angular_z or 1.0))
+            return Twist(0.0, math.copysign(p.viewpoints.turn_rate, cmd.angular_z or LEFT))
         return cmd
 
     def _blocked_ahead(self, x: float, y: float, yaw: float) -> bool:
@@ -489,7 +614,7 @@ class Frontier:
             return False
         ox, oy = cm.centre(rows + i0, cols + j0)
         ahead, side = Pose2D(x, y, yaw).apply_inverse(ox, oy)
-        half = p.swept_half_width if self._tier == "full" else p.bare_swept_half_width
+        half = p.swept_half_width if self._tier == Margins.FULL else p.bare_swept_half_width
         return bool(np.any((ahead > 0) & (ahead < p.swept_length) & (np.abs(side) < half)))
 
     def _segment_clear(self, x0: float, y0: float, x1: float, y1: float) -> bool:
@@ -497,7 +622,8 @@ class Frontier:
         cm = self._costmap
         if cm is None:
             return True
-        n = max(2, int(math.hypot(x1 - x0, y1 - y0) / (0.5 * cm.grid.resolution)) + 1)
+        step = SEGMENT_STEP_CELLS * cm.grid.resolution
+        n = max(MIN_SEGMENT_SAMPLES, int(math.hypot(x1 - x0, y1 - y0) / step) + 1)
         for t in np.linspace(0.0, 1.0, n)[1:]:
             i, j = cm.cell(x0 + t * (x1 - x0), y0 + t * (y1 - y0))
             if not (cm.inside(i, j) and cm.traversable[i, j]):
@@ -508,19 +634,21 @@ class Frontier:
         p = self.params
         now = obs.time
         goal = self.goal
-        if self._look_known < 0:
-            self._look_known = int(np.count_nonzero(obs.map.data != OccupancyGrid.UNKNOWN))
-        spinning = self._spin_step(obs)
+        look = self._data_of(LookData)
+        if look.known is None:
+            look.known = int(np.count_nonzero(obs.map.data != OccupancyGrid.UNKNOWN))
+        spinning = self._spin_step(obs, look.turn)
         timed_out = now - self._since > p.look_timeout_s
         if goal.spin:
             if spinning and not timed_out:
                 return Twist(0.0, p.viewpoints.spin_rate)
         else:
             error = wrap_angle(goal.heading - obs.best_pose().yaw)
-            if abs(error) > 0.1 and not timed_out:
-                return Twist(0.0, math.copysign(min(p.viewpoints.turn_rate, 2 * abs(error) + 0.2),
-                                                error))
-        revealed = (np.count_nonzero(obs.map.data != OccupancyGrid.UNKNOWN) - self._look_known)
+            if abs(error) > HEADING_TOLERANCE_RAD and not timed_out:
+                rate = min(p.viewpoints.turn_rate,
+                           LOOK_TURN_GAIN * abs(error) + LOOK_MIN_TURN_RATE)
+                return Twist(0.0, math.copysign(rate, error))
+        revealed = (np.count_nonzero(obs.map.data != OccupancyGrid.UNKNOWN) - look.known)
         revealed_m2 = revealed * obs.map.resolution ** 2
         if goal.gain > 0 and revealed_m2 < p.poor_look_fraction * goal.gain:
             self._blacklist(obs.map, goal.x, goal.y)

@@ -34,10 +34,17 @@ cells, a strided matcher, the nearest-hit field (:mod:`.likelihood_field`,
 :mod:`.scan_matcher`), thinned map integration, the odometry's heading prior, and
 the bumper layer.
 
+Each option that changes the algorithm picks a strategy, once, when the mapper is
+built (:meth:`GMappingMapper.__init__`): the scan matcher (:mod:`.matchers`), what
+the particle maps count and how the scan map is made (:mod:`.map_policies`), which
+beams are integrated (:mod:`.beam_thinning`), when the motion is drawn and whether
+the odometry's heading variance is a prior (:mod:`.odometry_policies`), and the
+bumper layer. The per-scan steps call the strategies; they read no option.
+
 Maps are :class:`~.tiles.TileStore` grids: copy-on-write tiles shared between the
 particles, so that resampling copies tile tables, not grids. Trajectories are a
-shared tree of nodes (as GMapping's ``TNode``): each particle points at its newest
-node, resampling copies the pointers.
+shared tree of nodes (as GMapping's ``TNode``, :mod:`.trajectory_tree`): each
+particle points at its newest node, resampling copies the pointers.
 
 Outputs: the best particle's map (plus the :mod:`.bumper_layer`) is published every
 ``map_update_interval`` s; :meth:`GMappingMapper.pose` is the best particle's pose
@@ -56,21 +63,47 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 
 from turtlescout import turtlebot2 as tb
-from turtlescout.geometry import Pose2D, wrap_angle
+from turtlescout.geometry import Pose2D
 from turtlescout.msgs import BumperStates, LaserScan, OccupancyGrid, Odometry
-from turtlescout.robot.mapping import likelihood_field
+from turtlescout.robot.mapping.beam_thinning import BeamThinning, EveryBeam, ThinBeams
 from turtlescout.robot.mapping.bumper_layer import BumperLayer, BumperLayerParams
 from turtlescout.robot.mapping.likelihood_field import NearestPointField
+from turtlescout.robot.mapping.map_policies import FreeVisitsMap, HitsOnlyMap, MapPolicy
+from turtlescout.robot.mapping.matchers import (
+    KernelMatching,
+    NearestHitMatching,
+    ParticleMatcher,
+)
 from turtlescout.robot.mapping.motion_model import compose, relative, sample_motion
+from turtlescout.robot.mapping.odometry_policies import (
+    EveryReading,
+    EveryUpdate,
+    HeadingPrior,
+    MotionTiming,
+    NoHeadingPrior,
+    OdometryYawPrior,
+    UpdateSchedule,
+)
 from turtlescout.robot.mapping.resampling import (
     effective_sample_size,
     normalized_weights,
     systematic_resample,
 )
-from turtlescout.robot.mapping.scan_matcher import MatchSettings, ScanMatcher
+from turtlescout.robot.mapping.scan_matcher import MatchSettings
+from turtlescout.robot.mapping.scan_points import Beams, ScanCells
 from turtlescout.robot.mapping.tiles import TileStore
+from turtlescout.robot.mapping.trajectory_tree import TrajectoryTree
 
 GMAPPING_NULL_LIKELIHOOD = -0.5  # ScanMatcher::nullLikelihood, divided by lsigma per beam
+GMAPPING_LSIGMA = 0.075  # the course's lsigma (m²): a beam's log-likelihood is -d² / lsigma
+
+# The values turtlescout's options set (docs/gmapping.md has the experiments):
+PLUS_MAP_UPDATE_INTERVAL_S = 1.0  # s: the free-visit map is cheap to publish, so 5x as often
+PLUS_NULL_LIKELIHOOD = -0.5  # per beam finding nothing, instead of -0.5 / lsigma = -6.67:
+# fewer resamplings on a narrow scan (tuned)
+PLUS_LINEAR_ODOMETRY_GAIN = 20.0  # 1/m²: a view of one flat wall cannot slide the pose
+# along it (tuned)
+PLUS_MATCH_STRIDE = 8  # beams: every 8th is matched, at weight 8 (tuned)
 
 
 @dataclass(frozen=True)
@@ -187,9 +220,9 @@ class GMappingParams:
     lstep: float = 0.05
     astep: float = 0.05
     iterations: int = 5
-    lsigma: float = 0.075
+    lsigma: float = GMAPPING_LSIGMA
     ogain: float = 3.0
-    null_likelihood: float = GMAPPING_NULL_LIKELIHOOD / 0.075
+    null_likelihood: float = GMAPPING_NULL_LIKELIHOOD / GMAPPING_LSIGMA
     sigma: float = 0.05
     kernel_size: int = 1
     linear_odometry_reliability: float = 0.0
@@ -217,11 +250,11 @@ class GMappingParams:
 # turtlescout's departures from GMapping, each a named option of ``gmapping-plus``
 OPTIONS: dict[str, dict] = {
     "motion-per-update": {"motion_per_update": True},
-    "free-visits": {"free_visits": True, "map_update_interval": 1.0},
-    "mild-null-likelihood": {"null_likelihood": -0.5},
-    "linear-odometry-gain": {"linear_odometry_reliability": 20.0},
+    "free-visits": {"free_visits": True, "map_update_interval": PLUS_MAP_UPDATE_INTERVAL_S},
+    "mild-null-likelihood": {"null_likelihood": PLUS_NULL_LIKELIHOOD},
+    "linear-odometry-gain": {"linear_odometry_reliability": PLUS_LINEAR_ODOMETRY_GAIN},
     "skip-unknown": {"skip_unknown": True},
-    "strided-matcher": {"match_stride": 8},
+    "strided-matcher": {"match_stride": PLUS_MATCH_STRIDE},
     "nearest-hit-field": {"nearest_hit_field": True},
     "thin-beams": {"thin_beams": True},
     "odometry-yaw-prior": {"odometry_yaw_prior": True},
@@ -257,37 +290,6 @@ def with_options(*names: str, base: GMappingParams = FAITHFUL, **fields) -> GMap
     return replace(base, **changes, **fields)
 
 
-MAX_STRIDE = 64
-
-
-def _compiled():
-    """The numba-compiled modules, imported on first use: gmapping-plus runs without
-    loading numba."""
-    from turtlescout.robot.mapping import kernel_matcher, trajectory_map
-
-    return kernel_matcher, trajectory_map
-
-
-def _power_of_two_stride(ratio: np.ndarray) -> np.ndarray:
-    """The largest power of two at most ``ratio`` (between 1 and :data:`MAX_STRIDE`)."""
-    e = np.floor(np.log2(np.clip(ratio, 1.0, MAX_STRIDE)))
-    return (2 ** e.astype(np.int64)).astype(np.int64)
-
-
-@dataclass
-class _Beams:
-    """One scan, prepared: map-integration points in the sensor frame, matched beams."""
-
-    free_x: np.ndarray
-    free_y: np.ndarray
-    hit_x: np.ndarray
-    hit_y: np.ndarray
-    match_x: np.ndarray  # endpoints, base frame
-    match_y: np.ndarray
-    match_angle: np.ndarray  # the same beams, sensor frame
-    match_range: np.ndarray
-
-
 @dataclass
 class FilterStats:
     """Counters for benchmarks: processed scans, resamplings, time spent (s)."""
@@ -296,6 +298,23 @@ class FilterStats:
     resamples: int = 0
     matched: int = 0  # particle updates that took the scan-matched pose
     update_time_s: float = 0.0
+
+
+class NoBumperLayer:
+    """The bumper layer when ``bump_layer`` is off: a press marks nothing.
+
+    Parameters
+    ----------
+    n : int
+        Side of the square map (cells).
+    """
+
+    def __init__(self, n: int):
+        self.marked = np.zeros((n, n), dtype=bool)
+
+    def press(self, pose, bumpers, scan_points, occupied) -> int:
+        """Nothing marked: 0 new cells."""
+        return 0
 
 
 class GMappingMapper:
@@ -309,6 +328,26 @@ class GMappingMapper:
         Seeds the filter's random generator (motion noise, resampling).
     name, profile : str
         What the run's outputs call this mapper and its parameter profile.
+
+    Attributes
+    ----------
+    matcher : ParticleMatcher
+        :class:`~.matchers.NearestHitMatching` with ``nearest_hit_field``, else
+        :class:`~.matchers.KernelMatching`.
+    map_policy : MapPolicy
+        :class:`~.map_policies.FreeVisitsMap` with ``free_visits``, else
+        :class:`~.map_policies.HitsOnlyMap`.
+    thinning : BeamThinning
+        :class:`~.beam_thinning.ThinBeams` with ``thin_beams``, else
+        :class:`~.beam_thinning.EveryBeam`.
+    motion : MotionTiming
+        :class:`~.odometry_policies.EveryUpdate` with ``motion_per_update``, else
+        :class:`~.odometry_policies.EveryReading`.
+    heading_prior : HeadingPrior
+        :class:`~.odometry_policies.OdometryYawPrior` with ``odometry_yaw_prior``,
+        else :class:`~.odometry_policies.NoHeadingPrior`.
+    bumps : BumperLayer or NoBumperLayer
+        :class:`~.bumper_layer.BumperLayer` with ``bump_layer``.
     """
 
     def __init__(self, params: GMappingParams | None = None, seed: int = 0,
@@ -321,56 +360,126 @@ class GMappingMapper:
         tiles = int(math.ceil(p.size_m / p.delta / t))
         self.n_cells = tiles * t
         self.origin = -0.5 * self.n_cells * p.delta
-        if p.nearest_hit_field:
-            channels = {"hits": np.float32, "visits": np.float32,
-                        likelihood_field.CHANNEL: likelihood_field.CHANNEL_SPEC}
-        else:
-            channels = _compiled()[0].CHANNELS
-        self.store = TileStore(n, tiles, tiles, t, channels)
-        self.field = (NearestPointField(self.store, self.origin, p.delta, p.kernel_size,
-                                        observed="visits") if p.nearest_hit_field else None)
-        self.bumps = BumperLayer(self.n_cells, self.origin, p.delta, p.bumper)
-        self.published = None if p.free_visits else self._trajectory_map()
-        self._scans: list[tuple[np.ndarray, np.ndarray]] = []  # per processed scan
-        self.matcher_settings = MatchSettings(
+        # the strategies: every option that changes the algorithm is read here, once
+        settings = MatchSettings(
             p.lstep, p.astep, p.iterations, p.sigma, p.lsigma, p.null_likelihood,
             p.skip_unknown,
             p.linear_odometry_reliability, p.angular_odometry_reliability,
         )
+        weight = float(p.match_stride)
+        if p.nearest_hit_field:
+            self.store = TileStore(n, tiles, tiles, t, NearestHitMatching.channels())
+            self.matcher: ParticleMatcher = NearestHitMatching(
+                self.store, self.origin, p.delta, settings, weight, p.kernel_size,
+                p.fullness_threshold)
+        else:
+            self.store = TileStore(n, tiles, tiles, t, KernelMatching.channels())
+            self.matcher = KernelMatching(
+                self.store, self.origin, p.delta, tb.SCAN_OFFSET_X, settings, weight,
+                p.kernel_size, p.fullness_threshold)
+        self.map_policy: MapPolicy = (
+            FreeVisitsMap(self.store, p.delta, p.max_urange, p.free_step) if p.free_visits
+            else HitsOnlyMap(self.n_cells, self.origin, p.delta, tb.SCAN_OFFSET_X,
+                             p.max_urange, p.max_range, n))
+        self.thinning: BeamThinning = (ThinBeams(p.delta, p.hit_spacing, p.free_spacing)
+                                       if p.thin_beams else EveryBeam())
+        self.motion: MotionTiming = EveryUpdate() if p.motion_per_update else EveryReading()
+        self.heading_prior: HeadingPrior = (
+            OdometryYawPrior(p.yaw_variance_min, p.yaw_variance_max)
+            if p.odometry_yaw_prior else NoHeadingPrior())
+        self.bumps = (BumperLayer(self.n_cells, self.origin, p.delta, p.bumper)
+                      if p.bump_layer else NoBumperLayer(self.n_cells))
+        # the particles
         self.poses = np.zeros((n, 3))
         self.log_w = np.zeros(n)  # since the last resampling
         self.weight_sum = np.zeros(n)  # over the whole run: picks the best particle
         self.best = 0
+        self.tree = TrajectoryTree(n)
         self.stats = FilterStats()
-        # trajectory tree: node arrays and each particle's newest node (-1: none)
-        self._node_parent = np.empty(0, dtype=np.intp)
-        self._node_data = np.empty((0, 4))  # t, x, y, yaw
-        self._n_nodes = 0
-        self._node = np.full(n, -1, dtype=np.intp)
+        # the odometry
+        self.schedule = UpdateSchedule(p.linear_update, p.angular_update, p.temporal_update)
         self._odom: Odometry | None = None
         self._odom_ref: tuple[float, float, float] | None = None  # odom the poses are at
-        self._odom_ref_var: float | None = None  # yaw variance at the last processed scan
-        self._prev_odom: tuple[float, float, float] | None = None
-        self._ref_at_last_update = (0.0, 0.0, 0.0)  # odom at the last processed scan
-        self._yaw_at_last = np.zeros(n)  # the particles' headings then
-        self._travel = self._turn = 0.0  # since the last processed scan
-        self._last_stamp = -math.inf
+        # the published map
         self._grid: OccupancyGrid | None = None
         self._dirty = True
         self._published = -math.inf
         self._stamp = 0.0
 
+    # -- what the strategies keep, under the names the tests and benchmarks use --------
+    @property
+    def field(self) -> NearestPointField | None:
+        """The matcher's nearest-hit field (None for GMapping's kernel matcher)."""
+        return self.matcher.field
+
+    @property
+    def matcher_settings(self) -> MatchSettings:
+        """The matcher's settings, before the odometry's heading prior."""
+        return self.matcher.settings
+
+    @property
+    def published(self):
+        """The map policy's re-registered map of the best trajectory, kept from call to
+        call (None when the best particle's own map is published)."""
+        return self.map_policy.published
+
+    @property
+    def _scans(self) -> list[tuple[np.ndarray, np.ndarray]]:
+        """The processed scans the trajectory maps re-register (settable: a mapper can
+        re-register another's trajectories)."""
+        return self.map_policy.scans
+
+    @_scans.setter
+    def _scans(self, scans: list[tuple[np.ndarray, np.ndarray]]) -> None:
+        self.map_policy.scans = scans
+
+    @property
+    def _node_parent(self) -> np.ndarray:
+        """The trajectory tree's parent array (settable, as :attr:`_scans`)."""
+        return self.tree.parent
+
+    @_node_parent.setter
+    def _node_parent(self, parent: np.ndarray) -> None:
+        self.tree.parent = parent
+
+    @property
+    def _node_data(self) -> np.ndarray:
+        """The trajectory tree's ``t, x, y, yaw`` rows (settable, as :attr:`_scans`)."""
+        return self.tree.data
+
+    @_node_data.setter
+    def _node_data(self, data: np.ndarray) -> None:
+        self.tree.data = data
+
+    @property
+    def _node(self) -> np.ndarray:
+        """Every particle's newest node (settable, as :attr:`_scans`)."""
+        return self.tree.newest
+
+    @_node.setter
+    def _node(self, newest: np.ndarray) -> None:
+        self.tree.newest = newest
+
+    @property
+    def _odom_ref_var(self) -> float | None:
+        """The odometry's yaw variance at the last processed scan, as the heading
+        prior keeps it (settable)."""
+        return self.heading_prior.ref_variance
+
+    @_odom_ref_var.setter
+    def _odom_ref_var(self, variance: float | None) -> None:
+        self.heading_prior.ref_variance = variance
+
     # -- the Mapper interface ---------------------------------------------------------
     def update(self, scan: LaserScan | None, odom: Odometry, bumpers: BumperStates) -> None:
         self._odom = odom
-        self._accumulate_motion(odom)
+        self.schedule.accumulate(odom)
         stamp = scan.stamp if scan is not None else odom.stamp
-        if (scan is not None and not self.params.motion_per_update
-                and self._odom_ref is not None):
-            self._move(odom, None)  # GMapping: at every scan
+        if scan is not None and self._odom_ref is not None:
+            self.motion.at_reading(self._move, odom)
         if scan is not None and self._due(stamp):
             self._process(scan, odom)
-        if bumpers.any and self.params.bump_layer:
+        if bumpers.any:
             self._press(scan, bumpers)
         if self._dirty and stamp - self._published >= self.params.map_update_interval:
             self._stamp = stamp
@@ -400,35 +509,11 @@ class GMappingMapper:
     def trajectory(self, particle: int | None = None) -> np.ndarray:
         """A particle's (default: the best one's) trajectory at its processed scans:
         ``(n, 4)`` rows ``t, x, y, yaw`` in the map frame, oldest first."""
-        return self._node_data[self._chain(self.best if particle is None else particle)]
-
-    def _chain(self, particle: int) -> list[int]:
-        """A particle's trajectory nodes, oldest first."""
-        node = int(self._node[particle])
-        chain = []
-        while node >= 0:
-            chain.append(node)
-            node = int(self._node_parent[node])
-        return chain[::-1]
+        return self.tree.data[self.tree.chain(self.best if particle is None else particle)]
 
     # -- when to process a scan ------------------------------------------------------
-    def _accumulate_motion(self, odom: Odometry) -> None:
-        cur = (odom.x, odom.y, odom.yaw)
-        if self._prev_odom is not None:
-            d = relative(self._prev_odom, cur)
-            self._travel += math.hypot(d[0], d[1])
-            self._turn += abs(d[2])
-        self._prev_odom = cur
-
     def _due(self, stamp: float) -> bool:
-        p = self.params
-        if self._odom_ref is None:
-            return True
-        return (
-            self._travel >= p.linear_update
-            or self._turn >= p.angular_update
-            or (p.temporal_update >= 0 and stamp - self._last_stamp >= p.temporal_update)
-        )
+        return self._odom_ref is None or self.schedule.due(stamp)
 
     # -- one filter step ------------------------------------------------------------
     def _move(self, odom: Odometry, var: float | None) -> None:
@@ -454,29 +539,23 @@ class GMappingMapper:
             self.store.table[1:] = self.store.table[0]
         else:
             var = self._yaw_increment_variance(odom)
-            if p.motion_per_update:
-                self._move(odom, var)
+            self.motion.at_update(self._move, odom, var)
             # the heading prior: each particle's heading at the last processed scan
             # plus the odometry's turn since then
-            turn = relative(self._ref_at_last_update, cur)[2]
-            yaw_prior = None if var is None else wrap_angle(self._yaw_at_last + turn)
+            yaw_prior = None if var is None else self.heading_prior.headings(cur)
             self._match(beams, yaw_prior, var)
             self._maybe_resample()
             self._integrate(np.arange(p.particles), beams)
-        if self.published is not None:  # the scans its trajectories re-register
-            self._scans.append((scan.angles, scan.ranges))
-        self._grow_trajectories(scan.stamp)
+        self.map_policy.record(scan)  # the scans its trajectories re-register, if any
+        self.tree.grow(scan.stamp, self.poses)
         self.best = int(np.argmax(self.weight_sum))
-        self._ref_at_last_update = cur
-        self._yaw_at_last = self.poses[:, 2].copy()
-        self._odom_ref_var = odom.yaw_variance
-        self._travel = self._turn = 0.0
-        self._last_stamp = scan.stamp
+        self.heading_prior.remember(odom, self.poses)
+        self.schedule.processed(scan.stamp)
         self._dirty = True
         self.stats.updates += 1
         self.stats.update_time_s += time.perf_counter() - t0
 
-    def _prepare(self, scan: LaserScan) -> _Beams | None:
+    def _prepare(self, scan: LaserScan) -> Beams | None:
         p = self.params
         r = scan.ranges
         a = scan.angles
@@ -486,93 +565,39 @@ class GMappingMapper:
         hit = valid & (r <= p.max_urange)
         idx = np.arange(len(r))
         ca, sa = np.cos(a), np.sin(a)
-        fx = fy = np.empty(0)
-        if p.free_visits:
-            fx, fy = self._free_samples(scan, valid, ca, sa)
-        hb = hit
-        if p.thin_beams:  # every k-th beam, keeping endpoints about hit_spacing cells apart
-            k = self.stats.updates  # rotate the subsampling offsets from scan to scan
-            rc = np.where(hit, r, p.delta) / p.delta
-            stride = _power_of_two_stride(p.hit_spacing / (scan.angle_increment * rc))
-            hb = hit & ((idx - k) % stride == 0)
+        k = self.stats.updates  # rotates the thinning's offsets from scan to scan
+        fx, fy = self.map_policy.free_points(scan, valid, ca, sa, self.thinning, k)
+        hb = self.thinning.hit_beams(hit, r, scan.angle_increment, k)
         mb = hit & (idx % p.match_stride == 0)
-        return _Beams(
+        return Beams(
             fx, fy, r[hb] * ca[hb], r[hb] * sa[hb],
             tb.SCAN_OFFSET_X + r[mb] * ca[mb], r[mb] * sa[mb], a[mb], r[mb],
         )
-
-    def _free_samples(self, scan: LaserScan, valid: np.ndarray, ca: np.ndarray,
-                      sa: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Free-space samples every ``free_step`` cells along the beams, short of the
-        end cell; with ``thin_beams`` of the beams only every k-th, k a power of two so
-        that neighbouring samples stay about ``free_spacing`` cells apart at each
-        distance."""
-        p = self.params
-        k = self.stats.updates
-        idx = np.arange(len(scan.ranges))
-        rf = np.where(valid, np.minimum(scan.ranges, p.max_urange), 0.0) / p.delta
-        along = np.arange(0.0, float(rf.max()), p.free_step)
-        if p.thin_beams:
-            stride = _power_of_two_stride(
-                p.free_spacing / (scan.angle_increment * np.maximum(along, 1e-9)))
-        else:
-            stride = np.ones(along.size, dtype=np.int64)
-        beams = np.flatnonzero(valid & ((idx - k) % stride.min() == 0))
-        keep = (along[None, :] < rf[beams, None] - 0.5) & (
-            (beams[:, None] - k) % stride[None, :] == 0
-        )
-        fi, ft = np.nonzero(keep)
-        fr = along[ft] * p.delta
-        return ca[beams[fi]] * fr, sa[beams[fi]] * fr
 
     # -- scan matching and weights --------------------------------------------------
     def _yaw_increment_variance(self, odom: Odometry) -> float | None:
         """The clamped variance (rad²) of the yaw increment since the last processed
         scan, from the two messages' covariances; ``None`` when either is unknown (or
         the prior is off)."""
-        p = self.params
-        var = odom.yaw_variance
-        if not p.odometry_yaw_prior or var is None or self._odom_ref_var is None:
-            return None
-        inc = var - self._odom_ref_var
-        if not math.isfinite(inc) or inc < 0.0:  # a reset odometry: no use
-            return None
-        return min(max(inc, p.yaw_variance_min), p.yaw_variance_max)
+        return self.heading_prior.increment_variance(odom)
 
-    def _match(self, beams: _Beams, yaw_prior: np.ndarray | None = None,
+    def _match(self, beams: Beams, yaw_prior: np.ndarray | None = None,
                yaw_variance: float | None = None) -> None:
         """Scan-match and weight every particle; ``yaw_prior`` (the headings the
         odometry predicts) and ``yaw_variance`` set the heading prior, if known."""
         p = self.params
         if beams.match_x.size == 0:
             return
-        settings = self.matcher_settings
-        k_ang = p.angular_odometry_reliability
+        settings = self.matcher.settings
         if yaw_variance is not None:
-            k_ang = p.odometry_yaw_weight / yaw_variance
-            settings = replace(settings, angular_odometry_reliability=k_ang)
-        if p.nearest_hit_field:
-            matcher = ScanMatcher(self.field, beams.match_x, beams.match_y,
-                                  float(p.match_stride), settings)
-            matched, score = matcher.optimize(self.poses, yaw_prior)
-        else:
-            matcher = _compiled()[0].KernelMatcher(
-                self.store, self.origin, p.delta, tb.SCAN_OFFSET_X, beams.match_angle,
-                beams.match_range, float(p.match_stride), settings, p.kernel_size,
-                p.fullness_threshold)
-            every = np.ones((p.particles, beams.match_range.size), dtype=bool)
-            use = matcher.observed(self.poses) if p.skip_unknown else every
-            centre = self.poses.copy()
-            if yaw_prior is not None:
-                centre[:, 2] = yaw_prior
-            matched, score = matcher.optimize(self.poses, centre, use, k_ang)
+            settings = replace(settings,
+                               angular_odometry_reliability=p.odometry_yaw_weight / yaw_variance)
+        fit = self.matcher.fit(beams, settings)
+        matched, score = fit.optimize(self.poses, yaw_prior)
         ok = score > p.minimum_score
         self.poses[ok] = matched[ok]
         self.stats.matched += int(ok.sum())
-        if p.nearest_hit_field:
-            loglik, _ = matcher.likelihood_and_score(self.poses)
-        else:
-            loglik = matcher.likelihoods(self.poses, every)
+        loglik = fit.likelihoods(self.poses)
         self.log_w += loglik
         self.weight_sum += loglik
 
@@ -585,12 +610,12 @@ class GMappingMapper:
         self.poses = self.poses[parents]
         self.weight_sum = self.weight_sum[parents]
         self.log_w = np.zeros(p.particles)
-        self._node = self._node[parents]
+        self.tree.resample(parents)
         self.store.resample(parents)
         self.stats.resamples += 1
 
     # -- map integration -----------------------------------------------------------
-    def _integrate(self, particles: np.ndarray, beams: _Beams) -> None:
+    def _integrate(self, particles: np.ndarray, beams: Beams) -> None:
         """Add the scan to the maps and fields of ``particles`` at their poses."""
         p = self.params
         store = self.store
@@ -622,59 +647,9 @@ class GMappingMapper:
         keys = store.tile_keys(g, row, col)
         store.make_private(keys)
         flat = store.flat_index(g, row, col, keys)
-        hits = store.cells("hits")
-        visits = store.cells("visits")
-        thr = p.fullness_threshold
-        hg, hit_flat, hx, hy = g[is_hit], flat[is_hit], wx[is_hit], wy[is_hit]
-        kernel = not p.nearest_hit_field
-        if not kernel:
-            before = hits[flat] > thr * visits[flat]
-        if p.thin_beams:  # buffered: each cell counts once per scan
-            visits[flat] += 1.0
-            hits[hit_flat] += 1.0
-        elif kernel:  # every beam counts, as GMapping; add_hits counts the hits
-            np.add.at(visits, flat[~is_hit], 1.0)
-        else:
-            np.add.at(visits, flat, 1.0)
-            np.add.at(hits, hit_flat, 1.0)
-        if kernel:  # the hit points' sums, and the flags and means the matcher reads
-            kernel_matcher = _compiled()[0]
-            kernel_matcher.add_hits(store, hit_flat, hx, hy, count=not p.thin_beams)
-            kernel_matcher.refresh_cells(store, flat, thr)
-            return
-        after = hits[flat] > thr * visits[flat]
-        # Stamp the field with hit points: in newly occupied cells, and whenever a
-        # cell's hit count reaches a power of two (so that the stamps follow the
-        # surface within the cell, at a logarithmic cost).
-        n_hits = hits[hit_flat].astype(np.int64)
-        occupied = n_hits > thr * visits[hit_flat]
-        stamp = occupied & ((n_hits & (n_hits - 1)) == 0)
-        stamp |= (after & ~before)[is_hit]
-        down = before & ~after
-        if stamp.any():
-            self.field.stamp(hg[stamp], hx[stamp], hy[stamp])
-        if down.any():
-            self.field.forget(g[down], row[down], col[down], self._occupied)
-
-    def _occupied(self, g: np.ndarray, rows: np.ndarray, cols: np.ndarray) -> np.ndarray:
-        """Cells occupied for the scan matcher (``hits / visits > fullness_threshold``)."""
-        flat = self.store.flat_index(g, rows, cols)
-        hits = self.store.cells("hits")[flat]
-        return hits > self.params.fullness_threshold * self.store.cells("visits")[flat]
-
-    def _grow_trajectories(self, stamp: float) -> None:
-        """A new node for every particle, its parent the particle's previous node."""
-        n = len(self.poses)
-        base = self._n_nodes
-        if base + n > len(self._node_parent):
-            cap = max(2 * len(self._node_parent), 1024)
-            self._node_parent = np.resize(self._node_parent, cap)
-            self._node_data = np.resize(self._node_data, (cap, 4))
-        self._node_parent[base:base + n] = self._node
-        self._node_data[base:base + n, 0] = stamp
-        self._node_data[base:base + n, 1:] = self.poses
-        self._node = base + np.arange(n)
-        self._n_nodes = base + n
+        cells = ScanCells(g, row, col, flat, is_hit, g[is_hit], flat[is_hit], wx[is_hit],
+                          wy[is_hit])
+        self.matcher.integrate(cells, self.thinning)
 
     # -- bumpers and the published map -------------------------------------------------
     def _press(self, scan: LaserScan | None, bumpers: BumperStates) -> None:
@@ -701,30 +676,12 @@ class GMappingMapper:
         """A particle's (default: the best one's) scan map, -1/0/100, without bumps:
         its own map with ``free_visits``, else its trajectory re-registered."""
         k = self.best if particle is None else particle
-        if self.published is None:
-            hits = self.store.grid("hits", k)
-            visits = self.store.grid("visits", k)
-        else:
-            tm = self.published
-            if particle is not None and particle != self.best:
-                tm = self._trajectory_map()
-            tm.follow(self._chain(k), self._node_pose, self._node_scan)
-            hits, visits = tm.hits, tm.visits
+        hits, visits = self.map_policy.scan_counts(k, self.best, self.tree.chain,
+                                                   self.tree.pose)
         data = np.where(hits > self.params.occ_thresh * visits, OccupancyGrid.OCCUPIED,
                         OccupancyGrid.FREE).astype(np.int8)
         data[visits == 0] = OccupancyGrid.UNKNOWN
         return data
-
-    def _trajectory_map(self):
-        p = self.params
-        return _compiled()[1].TrajectoryMap(self.n_cells, self.origin, p.delta,
-                                            tb.SCAN_OFFSET_X, p.max_urange, p.max_range)
-
-    def _node_pose(self, node: int) -> np.ndarray:
-        return self._node_data[node, 1:]
-
-    def _node_scan(self, node: int) -> tuple[np.ndarray, np.ndarray]:
-        return self._scans[node // self.params.particles]
 
     def _build_grid(self) -> OccupancyGrid:
         data = self.scan_map()
