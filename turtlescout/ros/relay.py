@@ -253,8 +253,9 @@ def _start_master(env: dict[str, str]) -> subprocess.Popen:
     return master
 
 
-def _stop_node(node: subprocess.Popen) -> int | None:
-    """SIGINT (as Ctrl-C in its terminal), then SIGTERM, then SIGKILL; its exit code."""
+def stop_process_group(node: subprocess.Popen) -> int | None:
+    """SIGINT to ``node``'s process group (as Ctrl-C in its terminal), then SIGTERM, then
+    SIGKILL, each with its grace; its exit code (None if even SIGKILL left it)."""
     for sig, wait_s in ((signal.SIGINT, STOP_GRACE_S), (signal.SIGTERM, TERM_GRACE_S),
                         (signal.SIGKILL, TERM_GRACE_S)):
         if node.poll() is not None:
@@ -322,12 +323,12 @@ def _serve(conn: Connection, setup: dict, lock: threading.Lock) -> None:
                 topics.append(topic)
             elif message[0] == "stop":
                 done.set()
-                _reply(conn, lock, t="stopped", node=_shell_code(_stop_node(node)))
+                _reply(conn, lock, t="stopped", node=_shell_code(stop_process_group(node)))
             elif message[0] == "close":
                 break
     finally:
         done.set()
-        _stop_node(node)
+        stop_process_group(node)
         if graph is not None:
             graph.close()
 

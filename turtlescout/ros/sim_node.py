@@ -17,11 +17,9 @@ reaches nothing of the host's, and two contests never share a graph.
 
 from __future__ import annotations
 
-import contextlib
 import os
 import shlex
 import shutil
-import signal
 import socket
 import subprocess
 import sys
@@ -36,7 +34,13 @@ from turtlescout.errors import InputError
 from turtlescout.msgs import Observation, Twist
 from turtlescout.robot.controllers.base import ControllerInfo
 from turtlescout.robot.controllers.isolated import STDERR_FD
-from turtlescout.ros.relay import STOP_GRACE_S, TERM_GRACE_S, RelayFailed, RelayGraph
+from turtlescout.ros.relay import (
+    STOP_GRACE_S,
+    TERM_GRACE_S,
+    RelayFailed,
+    RelayGraph,
+    stop_process_group,
+)
 from turtlescout.ros.topics import TopicMap, robot_transforms
 from turtlescout.ros.transport import RosGraph
 from turtlescout.rulebook import DEFAULT_CONTEST
@@ -182,20 +186,7 @@ class NodeProcess:
                 self.graph.stop_node(STOP_GRACE_S + 2 * TERM_GRACE_S + 1.0)
             code = stop(self.proc)
             return self.graph.node_exit if self.graph.node_exit is not None else code
-        for sig, wait_s in ((signal.SIGINT, STOP_GRACE_S), (signal.SIGTERM, TERM_GRACE_S)):
-            if self.proc.poll() is not None:
-                break
-            try:
-                os.killpg(self.proc.pid, sig)
-            except ProcessLookupError:
-                break
-            try:
-                self.proc.wait(wait_s)
-            except subprocess.TimeoutExpired:
-                continue
-        if self.proc.poll() is None:
-            with contextlib.suppress(ProcessLookupError):
-                os.killpg(self.proc.pid, signal.SIGKILL)
+        stop_process_group(self.proc)  # a plain node: its own session, as the relay's is
         return self.proc.wait()
 
     def limit_hit(self) -> str | None:
