@@ -333,3 +333,27 @@ def test_tb4_drive_reads_hazards_and_publishes_twist_stamped():
     assert second.right and second.events == ()  # still pressed, no news
     assert not third.any and [(e.bumper, e.state) for e in third.events] == [
         (Bumper.RIGHT, BumperState.RELEASED)]
+
+
+def test_a_beam_without_a_return_is_published_as_the_robots_driver_says():
+    """NaN here; +inf from the TurtleBot 4's lidar driver (REP 117), NaN from the
+    Kinect's depthimage_to_laserscan."""
+    ranges = np.full(TURTLEBOT4.scan.beams, 3.0)
+    ranges[[0, 160]] = np.nan
+    graph = MemoryGraph()
+    controller = RosNodeController(graph, topics_for(TURTLEBOT4, "2"),
+                                   announce=lambda line: None)
+    controller.reset(tb4_info())
+    controller.step(Observation(0.0, tb4_scan(0.0, ranges), BumperStates(),
+                                Odometry(0.0, 0.0, 0.0, 0.0)))
+    published = dict(graph.published)["/scan"].ranges
+    assert np.isposinf(published[[0, 160]]).all() and (published[1:160] == 3.0).all()
+    kinect_ranges = scan(0.0).ranges.copy()
+    kinect_ranges[:10] = np.nan
+    kinect = replace(scan(0.0), ranges=kinect_ranges)
+    graph2 = MemoryGraph()
+    controller2 = RosNodeController(graph2, TOPICS["2"], announce=lambda line: None)
+    controller2.reset(info_for(60.0))
+    controller2.step(Observation(0.0, kinect, BumperStates(), Odometry(0.0, 0.0, 0.0, 0.0)))
+    assert np.array_equal(dict(graph2.published)["/scan"].ranges, kinect.ranges,
+                          equal_nan=True)

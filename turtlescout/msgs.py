@@ -52,9 +52,11 @@ class _RosNames:
 
 @dataclass(frozen=True)
 class LaserScan(_RosNames):
-    """A planar range scan; ``ranges[0]`` is the rightmost beam (``angle_min``).
+    """A planar range scan; ``ranges[0]`` is the beam at ``angle_min`` (the Kinect's
+    rightmost, the TurtleBot 4 lidar's backward one).
 
-    Invalid beams (too near or too far) are NaN, never inf.
+    Invalid beams (too near or too far) are NaN, never inf. (On ROS they say what the
+    robot's driver says: ``ScanSpec.no_return``, +inf for the TurtleBot 4's lidar.)
     """
 
     stamp: float

@@ -46,6 +46,10 @@ class ScanSpec:
     # A depth camera's ranges are limited along its optical axis (range / cos(angle)
     # reaches farther off-axis); a lidar's along each ray.
     depth_camera: bool
+    # What the robot's driver publishes on ROS for a beam without a valid return: NaN
+    # from depthimage_to_laserscan (the Kinect), +inf from an RPLIDAR's sllidar_ros2 and
+    # Gazebo's lidar (REP 117). turtlescout's own scans always say NaN.
+    no_return: float = math.nan
 
     @property
     def fov(self) -> float:

@@ -82,6 +82,7 @@ TURTLEBOT4 = RobotDescription(
         rate_hz=62.0,
         frame_id="rplidar_link",
         depth_camera=False,
+        no_return=math.inf,
     ),
     bumpers=BumperSpec(
         # The bumper's face (0.024-0.084 m) spans most of the body's side; the simulated

@@ -77,6 +77,7 @@ from turtlescout.geometry import (
     to_nanoseconds,
     yaw_to_quaternion,
 )
+from turtlescout.ros.convert import scan_as_published
 from turtlescout.ros.kobuki import bumper_event_text
 from turtlescout.ros.topics import (
     BASE_FOOTPRINT,
@@ -363,7 +364,7 @@ class RosMessages:
                                                              covariance=np.zeros(36)))
 
     def scan(self, topic: str, scan, scan_time: float):
-        """A ``sensor_msgs/LaserScan`` of a turtlescout scan (NaN ranges kept), taken
+        """A ``sensor_msgs/LaserScan`` of a turtlescout scan (its ranges kept), taken
         every ``scan_time`` s."""
         return self.types["sensor_msgs/msg/LaserScan"](
             header=self.header(scan.stamp, scan.frame_id, topic),
@@ -673,7 +674,8 @@ class RosbagRecorder:
                                       odom.pose_covariance))
         if scan is not None:
             name = topics["scan"].name
-            bag.write(name, t, m.scan(name, scan, 1.0 / self._robot.scan.rate_hz))
+            bag.write(name, t, m.scan(name, scan_as_published(scan, self._robot.scan),
+                                      1.0 / self._robot.scan.rate_hz))
         if "bumper" in topics:
             for event in obs.bumpers.events:
                 bag.write(topics["bumper"].name, t, m.bumper(event))

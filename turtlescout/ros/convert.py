@@ -3,8 +3,12 @@ have the same fields, only their stamps differ (the caller converts those)."""
 
 from __future__ import annotations
 
+import dataclasses
+import math
+
 import numpy as np
 
+from turtlescout.descriptions import ScanSpec
 from turtlescout.geometry import quaternion_to_yaw, yaw_to_quaternion
 from turtlescout.msgs import LaserScan, Odometry
 
@@ -17,6 +21,16 @@ def scan_from_ros(msg, stamp: float) -> LaserScan:
     return LaserScan(stamp, msg.angle_min, msg.angle_max, msg.angle_increment,
                      msg.range_min, msg.range_max, ranges,
                      msg.header.frame_id or "camera_depth_frame")
+
+
+def scan_as_published(scan: LaserScan, spec: ScanSpec) -> LaserScan:
+    """``scan`` as the robot's driver publishes it: beams without a return (NaN here)
+    say ``spec.no_return`` (+inf for the TurtleBot 4's lidar, NaN for the Kinect)."""
+    if math.isnan(spec.no_return):
+        return scan
+    ranges = np.where(np.isnan(scan.ranges), spec.no_return, scan.ranges)
+    ranges.flags.writeable = False
+    return dataclasses.replace(scan, ranges=ranges)
 
 
 def odometry_from_ros(msg, stamp: float) -> Odometry:

@@ -35,6 +35,7 @@ from turtlescout.errors import InputError
 from turtlescout.msgs import Observation, Twist
 from turtlescout.robot.controllers.base import ControllerInfo
 from turtlescout.robot.controllers.isolated import STDERR_FD
+from turtlescout.ros.convert import scan_as_published
 from turtlescout.ros.relay import (
     STOP_GRACE_S,
     TERM_GRACE_S,
@@ -354,7 +355,7 @@ class RosNodeController:
         new_scan = scan is not None and scan.stamp != self._last_scan_stamp
         if scan is not None and new_scan:
             self._last_scan_stamp = scan.stamp
-            pub["scan"](scan)
+            pub["scan"](scan_as_published(scan, self._robot.scan))
         pub["clock"](obs.time)
         if self.lockstep:
             with self._arrived:
