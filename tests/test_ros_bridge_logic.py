@@ -278,7 +278,7 @@ def test_a_tb4_sim_publishes_hazards_by_zone_and_takes_twist_stamped():
                                    announce=lambda line: None)
     controller.reset(tb4_info())
     assert graph.kinds["/hazard_detection"] == ("hazards", True)  # SensorDataQoS
-    assert graph.kinds["/scan"] == ("scan", True)
+    assert graph.kinds["/scan"] == ("scan", False)  # reliable, as sllidar_ros2 sends it
     assert graph.kinds["/odom"] == ("odom", False)
     assert graph.kinds["/cmd_vel"] == ("twist_stamped", False)
     assert set(graph.callbacks) == {"/cmd_vel"}

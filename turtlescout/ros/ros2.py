@@ -180,7 +180,7 @@ class Ros2Graph:
             # 2's depthimage_to_laserscan sends the scan with SensorDataQoS).
             "sensor": QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT),
             "sub": QoSProfile(depth=10, reliability=reliable),
-            # rclcpp::SensorDataQoS, as the TurtleBot 4 sends its scan and hazards.
+            # rclcpp::SensorDataQoS, as the TurtleBot 4 sends its hazards.
             "sensor_pub": qos_profile_sensor_data,
         }
         m = self._m

@@ -75,8 +75,10 @@ TOPICS = {
 
 # The TurtleBot 4 (ROS 2 Jazzy): the RPLIDAR's /scan and the Create 3's /odom,
 # /hazard_detection and /cmd_vel (TwistStamped since Jazzy), in the root namespace as
-# the course's simulation has them. The scan and the hazards go best effort
-# (rclcpp::SensorDataQoS), as the robot sends them; its tf tree has no base_footprint.
+# the course's simulation has them. The hazards go best effort (rclcpp::SensorDataQoS),
+# as the Create 3 sends them; the scan goes reliable, as sllidar_ros2 (KeepLast(10))
+# and ros_gz_bridge send it, so a node's scan subscription of either kind gets it. Its
+# tf tree has no base_footprint.
 TURTLEBOT4_TOPICS = TopicMap(
     scan="/scan",
     odom="/odom",
@@ -84,7 +86,7 @@ TURTLEBOT4_TOPICS = TopicMap(
     commands=("/cmd_vel",),
     hazards="/hazard_detection",
     command_kind="twist_stamped",
-    best_effort=("/scan", "/hazard_detection"),
+    best_effort=("/hazard_detection",),
     base_frame=BASE_LINK,
 )
 
