@@ -46,6 +46,7 @@ class MemoryGraph:
         self.callbacks: dict[str, list] = {}
         self.kinds: dict[str, tuple[str, bool]] = {}  # topic: (kind, best effort)
         self.on_publish = None  # called as on_publish(topic, value), e.g. a fake node
+        self.types: dict[str, tuple[str, ...]] = {}  # topic: other nodes' other types
 
     def advertise(self, topic, kind, latch=False, best_effort=False):
         self.kinds[topic] = (kind, best_effort)
@@ -66,6 +67,9 @@ class MemoryGraph:
 
     def peers(self, topic):
         return 1
+
+    def other_types(self, topic):
+        return self.types.get(topic, ())
 
     def ok(self):
         return True
@@ -357,3 +361,25 @@ def test_a_beam_without_a_return_is_published_as_the_robots_driver_says():
     controller2.step(Observation(0.0, kinect, BumperStates(), Odometry(0.0, 0.0, 0.0, 0.0)))
     assert np.array_equal(dict(graph2.published)["/scan"].ranges, kinect.ranges,
                           equal_nan=True)
+
+
+def test_a_node_sending_plain_twist_to_a_tb4_is_told_in_one_line():
+    """A Humble-era node publishing Twist on a Jazzy TurtleBot 4's /cmd_vel never moves
+    it: the run stops, saying so, rather than play on with a robot standing still."""
+    graph = MemoryGraph()
+    controller = RosNodeController(graph, topics_for(TURTLEBOT4, "2"),
+                                   announce=lambda line: None)
+    controller.reset(tb4_info())
+    obs = Observation(0.0, tb4_scan(0.0), BumperStates(), Odometry(0.0, 0.0, 0.0, 0.0))
+    assert controller.step(obs) == Twist()  # nobody else on /cmd_vel yet: no complaint
+    graph.types["/cmd_vel"] = ("geometry_msgs/msg/Twist",)
+    controller._next_type_check = 0.0  # (the check runs once a wall second)
+    with pytest.raises(NodeFailed) as err:
+        controller.step(replace(obs, time=0.1))
+    message = str(err.value)
+    assert "\n" not in message
+    assert "geometry_msgs/msg/Twist on /cmd_vel" in message
+    assert "takes geometry_msgs/msg/TwistStamped" in message
+    # Once its commands arrive, nothing is asked any more.
+    graph.deliver("/cmd_vel", Twist(0.1, 0.0))
+    assert controller.step(replace(obs, time=0.2)) == Twist(0.1, 0.0)

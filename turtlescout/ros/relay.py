@@ -40,6 +40,8 @@ MAX_REPLY = 1 << 16  # bytes of one message from the sandbox
 STOP_GRACE_S = 5.0  # wall seconds the node gets to exit after SIGINT
 TERM_GRACE_S = 2.0  # and after SIGTERM
 COMMAND_KINDS = ("twist", "twist_stamped")  # what may come back: velocity commands
+MAX_TYPE_TOPICS = 8  # a state's other types: at most this many topics, and names each
+MAX_TYPE_NAME = 200  # characters of a type name
 
 
 class RelayFailed(RuntimeError):
@@ -105,6 +107,7 @@ class RelayGraph:
         self._send_lock = threading.Lock()
         self._callbacks: dict[str, list[Callable[[Any], None]]] = {}
         self._peers: dict[str, int] = {}
+        self._other_types: dict[str, tuple[str, ...]] = {}
         self._remote_ok = True
         self.alive = True
         self.failure: str | None = None
@@ -158,6 +161,11 @@ class RelayGraph:
         """Other nodes connected on ``topic``, as the sandbox last reported."""
         return self._peers.get(topic, 0)
 
+    def other_types(self, topic: str) -> tuple[str, ...]:
+        """The types other nodes publish on a command ``topic``, as the sandbox last
+        reported (none for the other topics)."""
+        return self._other_types.get(topic, ())
+
     def ok(self) -> bool:
         """False once the sandbox's graph went away."""
         return self.alive and self._remote_ok
@@ -207,11 +215,12 @@ class RelayGraph:
             for callback in callbacks:
                 callback(Twist(float(linear), float(angular)))
         elif kind == "state":
-            peers, node = message["peers"], message["node"]
+            peers, node, types = message["peers"], message["node"], message.get("types", {})
             if not (isinstance(peers, dict) and all(isinstance(n, int) for n in peers.values())
-                    and (node is None or type(node) is int)):
+                    and (node is None or type(node) is int) and _is_type_report(types)):
                 raise RelayFailed(f"a state of {message!r}")
             self._peers, self._remote_ok = peers, bool(message["ok"])
+            self._other_types = {topic: tuple(names) for topic, names in types.items()}
             if node is not None:
                 self.node_exit = node
         elif kind == "ready":
@@ -306,13 +315,16 @@ def _serve(conn: Connection, setup: dict, lock: threading.Lock) -> None:
                             cwd=setup["cwd"], stdin=subprocess.DEVNULL,
                             start_new_session=True)
     topics: list[str] = []
+    command_topics: list[str] = []
     publishers: dict[str, Callable[[Any], None]] = {}
     done = threading.Event()
 
     def report() -> None:
         while not done.wait(STATE_PERIOD_S):
             peers = {t: graph.peers(t) for t in topics} if graph is not None else {}
-            _reply(conn, lock, t="state", peers=peers,
+            types = ({t: list(graph.other_types(t)) for t in command_topics}
+                     if graph is not None else {})
+            _reply(conn, lock, t="state", peers=peers, types=types,
                    ok=graph is None or graph.ok(), node=_shell_code(node.poll()))
 
     _reply(conn, lock, t="ready")
@@ -332,6 +344,7 @@ def _serve(conn: Connection, setup: dict, lock: threading.Lock) -> None:
                 _, topic, kind = message
                 graph.subscribe(topic, kind, _command_relay(conn, lock, topic))
                 topics.append(topic)
+                command_topics.append(topic)
             elif message[0] == "stop":
                 done.set()
                 _reply(conn, lock, t="stopped", node=_shell_code(stop_process_group(node)))
@@ -342,6 +355,15 @@ def _serve(conn: Connection, setup: dict, lock: threading.Lock) -> None:
         stop_process_group(node)
         if graph is not None:
             graph.close()
+
+
+def _is_type_report(types: Any) -> bool:
+    """Whether ``types`` is a state's ``{topic: [type name, ...]}`` (a few short strings)."""
+    return (isinstance(types, dict) and len(types) <= MAX_TYPE_TOPICS
+            and all(isinstance(topic, str) and isinstance(names, list)
+                    and len(names) <= MAX_TYPE_TOPICS
+                    and all(isinstance(n, str) and len(n) <= MAX_TYPE_NAME for n in names)
+                    for topic, names in types.items()))
 
 
 def _shell_code(code: int | None) -> int | None:

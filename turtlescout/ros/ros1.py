@@ -118,6 +118,11 @@ class Ros1Graph:
             return self._pubs[topic].get_num_connections()
         return sum(s.get_num_connections() for s in self._subs if s.name == topic)
 
+    def other_types(self, topic: str) -> tuple[str, ...]:
+        """Nothing: ROS 1's master gives a topic one type, and a node whose type differs
+        hears of the mismatch itself (rospy and roscpp log it)."""
+        return ()
+
     def ok(self) -> bool:
         """False once shut down."""
         return not self._rospy.is_shutdown()

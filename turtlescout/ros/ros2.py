@@ -76,6 +76,11 @@ _MESSAGE_MODULES = {
 # -- importing rclpy ----------------------------------------------------------------
 
 
+def _type_name(msg_class: type) -> str:
+    """A message class's ROS 2 type name: ``geometry_msgs/msg/TwistStamped``."""
+    return f"{msg_class.__module__.split('.')[0]}/msg/{msg_class.__name__}"
+
+
 def _first_line(exc: BaseException) -> str:
     text = str(exc).strip()
     return text.splitlines()[0] if text else type(exc).__name__
@@ -268,6 +273,16 @@ class Ros2Graph:
             if topic in self._pubs:
                 return self._pubs[topic].get_subscription_count()
             return sum(s.get_publisher_count() for s in self._subs.get(topic, ()))
+
+    def other_types(self, topic: str) -> tuple[str, ...]:
+        """The types other nodes publish on ``topic`` that our subscription of it does
+        not take (``geometry_msgs/msg/Twist`` where we take ``TwistStamped``, say)."""
+        with self._lock:
+            if self._closed or topic not in self._subs:
+                return ()
+            ours = _type_name(self._subs[topic][0].msg_type)
+            found = {info.topic_type for info in self._node.get_publishers_info_by_topic(topic)}
+        return tuple(sorted(found - {ours}))
 
     def ok(self) -> bool:
         """False once closed (or once the context was shut down)."""

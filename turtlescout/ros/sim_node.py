@@ -50,6 +50,7 @@ from turtlescout.sandbox import Limits, check_sandbox, limit_hit, spawn, stop
 from turtlescout.sandbox.bwrap import HOME, package_parent
 
 LOCKSTEP_WAIT_S = 0.1  # wall seconds a lockstep step waits for the node's command
+TYPE_CHECK_PERIOD_S = 1.0  # wall seconds between looks for commands of another type
 CONNECT_TIMEOUT_S = 60.0  # wall seconds a started node has to join the graph
 MAP_PERIOD_S = 1.0  # sim seconds between /map messages
 SIM_NODE_NAME = "turtlescout_sim"  # the simulator's node in the graph
@@ -262,6 +263,7 @@ class RosNodeController:
         self._next_map = 0.0
         self.state = "waiting"
         self.latencies_s: list[float] = []  # scan published -> next command, wall (lockstep)
+        self._next_type_check = 0.0  # monotonic s: when to look for mistyped commands again
 
     def reset(self, info: ControllerInfo) -> None:
         """Advertise the robot's topics, listen for commands, wait for the node."""
@@ -305,6 +307,23 @@ class RosNodeController:
             time.sleep(0.05)
         time.sleep(0.2)  # let the other connections of the node's handshake complete
         self.announce("turtlescout: a node joined; the contest starts")
+
+    def _check_command_types(self) -> None:
+        """While no command has come: a node that sends another type on a command topic
+        (a Humble-era ``Twist`` on a Jazzy TurtleBot 4's ``/cmd_vel``) never reaches the
+        robot, here as on the real one. Say so, once a wall second at most, rather than
+        play a contest in which the robot cannot move."""
+        now = time.monotonic()
+        if now < self._next_type_check:
+            return
+        self._next_type_check = now + TYPE_CHECK_PERIOD_S
+        t = self.topics
+        for topic in t.commands:
+            if others := self.graph.other_types(topic):
+                raise NodeFailed(
+                    f"the node publishes {' and '.join(others)} on {topic}, but the "
+                    f"{self._robot.name} takes {t.command_type} there: its commands never "
+                    "reach the robot")
 
     def _check_node(self) -> None:
         code = None if self.node is None else self.node.exit_code()
@@ -364,6 +383,8 @@ class RosNodeController:
             if answered and new_scan:
                 self.latencies_s.append(time.perf_counter() - sent)
         log = self.commands
+        if log.count == 0:
+            self._check_command_types()
         if log.sim_time < 0 or obs.time - log.sim_time > self._cmd_timeout_s:
             return Twist()  # the base's command timeout (the Kobuki's: 0.6 s)
         return log.latest

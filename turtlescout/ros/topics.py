@@ -52,10 +52,18 @@ class TopicMap:
     base_frame: str = BASE_FOOTPRINT
 
     @property
+    def command_type(self) -> str:
+        """The ROS 2 type the robot takes on its command topics."""
+        return COMMAND_TYPES[self.command_kind]
+
+    @property
     def sensors(self) -> tuple[str, ...]:
         """The topics of the robot's own sensors (scan, odometry, bumps)."""
         return tuple(t for t in (self.scan, self.odom, self.bumper, self.hazards) if t)
 
+
+COMMAND_TYPES = {"twist": "geometry_msgs/msg/Twist",
+                 "twist_stamped": "geometry_msgs/msg/TwistStamped"}
 
 TOPICS = {
     "1": TopicMap(

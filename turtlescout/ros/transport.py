@@ -74,6 +74,11 @@ class RosGraph(Protocol):
         """How many other nodes are connected to our publisher or subscriber of ``topic``."""
         ...
 
+    def other_types(self, topic: str) -> tuple[str, ...]:
+        """The message types other nodes publish on ``topic``, ours apart (ROS 2 matches
+        publishers by type: a node sending another type never reaches us)."""
+        ...
+
     def ok(self) -> bool:
         """False once the graph was shut down (or, ROS 1, the master went away)."""
         ...
