@@ -36,7 +36,7 @@ from turtlescout.outputs.rosbag_record import (
     check_rosbag_path,
     make_typestore,
 )
-from turtlescout.ros.create_msgs import create_msgs_texts
+from turtlescout.ros.create_msgs import TF2_MSGS, create_msgs_texts
 from turtlescout.world.model import Pose2D, World
 
 TIME_LIMIT = 20.0
@@ -589,6 +589,26 @@ def test_hazards_are_ros2_only_and_come_from_the_shipped_texts():
     assert set(create_msgs_texts()) == set(HAZARD_HASHES)
     assert HAZARD_VECTOR not in make_typestore(ROS1).fielddefs
     assert "geometry_msgs/msg/TwistStamped" in make_typestore(ROS2).fielddefs
+
+
+TF_MESSAGE = "tf2_msgs/msg/TFMessage"
+
+
+def test_tf_message_comes_from_the_shipped_text_which_is_the_upstream_one():
+    text = TF2_MSGS.texts()[TF_MESSAGE]
+    assert text == "geometry_msgs/TransformStamped[] transforms\n"
+    # ROS 1: Noetic's store lacks tf2_msgs, so the bags' type is the shipped text's, with
+    # ROS 1's md5sum (python3-tf2-msgs's TFMessage._md5sum).
+    assert make_typestore(ROS1).generate_msgdef(TF_MESSAGE)[1] == \
+        "94810edda583a504dfda3829e70d7eec"
+    # ROS 2: Jazzy's store has the real tf2_msgs; the shipped text gives the same hash.
+    jazzy = get_typestore(Stores.ROS2_JAZZY)
+    fresh = get_typestore(Stores.EMPTY)
+    fresh.register({name: fields for name, fields in jazzy.fielddefs.items()
+                    if not name.startswith("tf2_msgs/")})
+    fresh.register(get_types_from_msg(text, TF_MESSAGE))
+    assert fresh.hash_rihs01(TF_MESSAGE) == jazzy.hash_rihs01(TF_MESSAGE) \
+        == make_typestore(ROS2).hash_rihs01(TF_MESSAGE)
 
 
 def test_a_tb4_ros2_bag_has_hazard_detection_and_twist_stamped(corridor, tmp_path):

@@ -1,6 +1,6 @@
 """``turtlescout ros``: the simulator as a ROS robot, a controller as a ROS node, the
-``kobuki_msgs`` package for a team's catkin workspace, and ``irobot_create_msgs`` built
-for ROS 2."""
+``kobuki_msgs`` package for a team's catkin workspace, and ``irobot_create_msgs`` and
+``tf2_msgs`` built for ROS 2."""
 
 from __future__ import annotations
 
@@ -82,11 +82,13 @@ def register(sub) -> None:
     kobuki.set_defaults(func=cmd_kobuki_msgs)
 
     build_msgs = verbs.add_parser(
-        "build-msgs", help="build the TurtleBot 4's irobot_create_msgs (HazardDetection) for "
-                           "ROS 2 into this venv (cmake and g++, about half a minute)",
+        "build-msgs", help="build the TurtleBot 4's irobot_create_msgs (HazardDetection) and "
+                           "tf2_msgs (TFMessage, for /tf) for ROS 2 into this venv (cmake "
+                           "and g++, about a minute)",
         description="Generates irobot_create_msgs/msg/HazardDetection and "
-                    "HazardDetectionVector with the rosidl wheels of turtlescout[ros2], "
-                    "builds them with cmake and g++, and installs them for this Python.")
+                    "HazardDetectionVector, and tf2_msgs/msg/TFMessage, with the rosidl "
+                    "wheels of turtlescout[ros2], builds them with cmake and g++, and "
+                    "installs them for this Python.")
     build_msgs.add_argument("--prefix", type=Path, metavar="DIR",
                             help="install prefix (default: this venv, where nothing needs "
                                  "setting)")
@@ -247,11 +249,13 @@ def cmd_kobuki_msgs(args) -> int:
 
 
 def cmd_build_msgs(args) -> int:
-    """Build and install ``irobot_create_msgs`` for this Python (ROS 2 Jazzy wheels)."""
-    from turtlescout.ros.create_msgs import build_create_msgs
+    """Build and install ``irobot_create_msgs`` and ``tf2_msgs`` for this Python (ROS 2
+    Jazzy wheels)."""
+    from turtlescout.ros.create_msgs import PACKAGES, build_msgs
 
     started = time.monotonic()
-    path = build_create_msgs(args.prefix, progress=lambda line: print(line, file=sys.stderr))
-    print(f"built {path} in {time.monotonic() - started:.0f} s: "
-          "from irobot_create_msgs.msg import HazardDetectionVector")
+    site = build_msgs(args.prefix, progress=lambda line: print(line, file=sys.stderr))
+    imports = "; ".join(f"from {p.name}.msg import {', '.join(p.messages)}" for p in PACKAGES)
+    print(f"built {', '.join(p.name for p in PACKAGES)} into {site} in "
+          f"{time.monotonic() - started:.0f} s: {imports}")
     return 0

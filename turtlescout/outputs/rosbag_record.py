@@ -106,9 +106,6 @@ ROS2_BAG_VERSION: Literal[8] = 8  # metadata.yaml v8: QoS as a string (v9 makes 
 # The files a rosbag2 folder holds: one already there is replaced, anything else refused.
 ROS2_BAG_FILES = (".mcap", ".db3", ".zstd")
 
-# tf2_msgs/msg/TFMessage.msg (the Noetic typestore of rosbags lacks tf2_msgs).
-TF_MESSAGE_MSG = "geometry_msgs/TransformStamped[] transforms\n"
-
 BUMPER_TYPE = {ROS1: "kobuki_msgs/msg/BumperEvent",
                ROS2: "kobuki_ros_interfaces/msg/BumperEvent"}
 ODOMETRY, TWIST = "nav_msgs/msg/Odometry", "geometry_msgs/msg/Twist"
@@ -255,25 +252,26 @@ def _qos(latched: bool, best_effort: bool = False):
 
 
 def make_typestore(fmt: RosGeneration):
-    """The rosbags typestore of ``fmt``: ROS 1 Noetic or ROS 2 Jazzy, plus BumperEvent;
-    ROS 2's also has the TurtleBot 4's ``irobot_create_msgs/msg/HazardDetection`` and
-    ``HazardDetectionVector`` (from the shipped .msg texts, so their RIHS01 hashes are
-    those rcl gives the built messages) and ``geometry_msgs/msg/TwistStamped`` (its
-    ``/cmd_vel`` on Jazzy)."""
+    """The rosbags typestore of ``fmt``: ROS 1 Noetic or ROS 2 Jazzy, plus BumperEvent and
+    ``tf2_msgs/msg/TFMessage`` (Noetic's store lacks it; Jazzy's has it); ROS 2's also has
+    the TurtleBot 4's ``irobot_create_msgs/msg/HazardDetection`` and
+    ``HazardDetectionVector`` and ``geometry_msgs/msg/TwistStamped`` (its ``/cmd_vel`` on
+    Jazzy). The shipped packages' types come from their .msg texts (those ``turtlescout ros
+    build-msgs`` builds), so their RIHS01 hashes are those rcl gives the built messages."""
     from rosbags.typesys import Stores, get_types_from_msg, get_typestore
 
-    from turtlescout.ros.create_msgs import create_msgs_texts
+    from turtlescout.ros.create_msgs import CREATE_MSGS, TF2_MSGS
 
     store = get_typestore(Stores.ROS1_NOETIC if fmt == ROS1 else Stores.ROS2_JAZZY)
     types = get_types_from_msg(bumper_event_text(), BUMPER_TYPE[fmt])
-    if "tf2_msgs/msg/TFMessage" not in store.fielddefs:
-        types.update(get_types_from_msg(TF_MESSAGE_MSG, "tf2_msgs/msg/TFMessage"))
-    if fmt == ROS2:  # irobot_create_msgs is ROS 2 only
-        for name, text in create_msgs_texts().items():
-            types.update(get_types_from_msg(text, name))
-        if "geometry_msgs/msg/TwistStamped" not in store.fielddefs:  # Jazzy's store has it
-            types.update(get_types_from_msg("std_msgs/Header header\ngeometry_msgs/Twist twist\n",
-                                            "geometry_msgs/msg/TwistStamped"))
+    shipped = (TF2_MSGS, CREATE_MSGS) if fmt == ROS2 else (TF2_MSGS,)  # Create 3: ROS 2 only
+    for package in shipped:
+        for name, text in package.texts().items():
+            if name not in store.fielddefs:
+                types.update(get_types_from_msg(text, name))
+    if fmt == ROS2 and "geometry_msgs/msg/TwistStamped" not in store.fielddefs:
+        types.update(get_types_from_msg("std_msgs/Header header\ngeometry_msgs/Twist twist\n",
+                                        "geometry_msgs/msg/TwistStamped"))  # (Jazzy's has it)
     store.register(types)
     return store
 

@@ -15,24 +15,9 @@ rosidl_generate_interfaces(${PROJECT_NAME}
 
 ament_export_dependencies(rosidl_default_runtime)
 
-# The PyPI wheels (manylinux builds) export their *__rosidl_generator_py targets with the
-# wheel builder's Python and NumPy include folders (/opt/python/cp3XX-cp3XX/...), which do
-# not exist here, and CMake refuses to generate a build with them. Drop the include folders
-# that do not exist from every imported target: rosidl_generator_py finds this Python's
-# and NumPy's headers itself.
-get_directory_property(_imported IMPORTED_TARGETS)
-foreach(_target IN LISTS _imported)
-  get_target_property(_includes ${_target} INTERFACE_INCLUDE_DIRECTORIES)
-  if(_includes)
-    set(_kept "")
-    foreach(_dir IN LISTS _includes)
-      if(_dir MATCHES "^\\$<" OR EXISTS "${_dir}")
-        list(APPEND _kept "${_dir}")
-      endif()
-    endforeach()
-    set_target_properties(${_target} PROPERTIES INTERFACE_INCLUDE_DIRECTORIES "${_kept}")
-  endif()
-endforeach()
+# The wheels' imported targets name include folders of the machine that built them:
+# wheel_targets.cmake (turtlescout/ros/, copied in by the build) drops those.
+include(${CMAKE_CURRENT_SOURCE_DIR}/wheel_targets.cmake)
 
 install(FILES LICENSE DESTINATION share/${PROJECT_NAME})
 

@@ -1,0 +1,23 @@
+cmake_minimum_required(VERSION 3.16)
+project(tf2_msgs)
+
+# A subset of tf2_msgs: TFMessage (/tf and /tf_static), with the upstream definition.
+# Built by `turtlescout ros build-msgs` (turtlescout/ros/create_msgs.py) against ROS 2
+# Jazzy's PyPI wheels, the venv being the ament prefix.
+find_package(ament_cmake REQUIRED)
+find_package(rosidl_default_generators REQUIRED)
+find_package(geometry_msgs REQUIRED)
+
+rosidl_generate_interfaces(${PROJECT_NAME}
+  "msg/TFMessage.msg"
+  DEPENDENCIES geometry_msgs)
+
+ament_export_dependencies(rosidl_default_runtime)
+
+# The wheels' imported targets name include folders of the machine that built them:
+# wheel_targets.cmake (turtlescout/ros/, copied in by the build) drops those.
+include(${CMAKE_CURRENT_SOURCE_DIR}/wheel_targets.cmake)
+
+install(FILES LICENSE DESTINATION share/${PROJECT_NAME})
+
+ament_package()
