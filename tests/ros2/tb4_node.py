@@ -9,6 +9,10 @@ backing off for ``backup`` seconds after a ``BUMP``; stops (a zero command, then
 ``stop_at`` seconds (480) after its first tick. Prints ``HAZARDS <json>`` per hazard
 message that holds a detection (and the first, empty or not), every field of it,
 ``SCAN <json>`` and ``ODOM <json>`` for the first of each, and exits 0 on Ctrl-C.
+
+With ``print_tf:=true`` it also subscribes ``/tf`` (``tf2_msgs/msg/TFMessage``, with
+tf2_ros's listener QoS: reliable, volatile, depth 100) and prints ``TF <json>`` per
+message and ``POSE <json>`` per ``/odom`` message, stamped, for a test to match them.
 """
 
 import contextlib
@@ -21,7 +25,7 @@ from irobot_create_msgs.msg import HazardDetection, HazardDetectionVector
 from nav_msgs.msg import Odometry
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
-from rclpy.qos import qos_profile_sensor_data
+from rclpy.qos import QoSProfile, qos_profile_sensor_data
 from sensor_msgs.msg import LaserScan
 
 
@@ -45,6 +49,11 @@ class Tb4Node(Node):
         self.create_subscription(Odometry, "/odom", self.on_odom, 10)
         self.create_subscription(HazardDetectionVector, "/hazard_detection", self.on_hazards,
                                  qos_profile_sensor_data)
+        self.print_tf = self.declare_parameter("print_tf", False).value
+        if self.print_tf:  # (not the template's: tf2_msgs, from turtlescout ros build-msgs)
+            from tf2_msgs.msg import TFMessage
+
+            self.create_subscription(TFMessage, "/tf", self.on_tf, QoSProfile(depth=100))
         self.pub = self.create_publisher(TwistStamped, "/cmd_vel", 10)
         self.create_timer(0.1, self.tick)
 
@@ -63,6 +72,23 @@ class Tb4Node(Node):
         if self.odoms_seen == 1:
             print("ODOM " + json.dumps({"frame_id": msg.header.frame_id,
                                         "child_frame_id": msg.child_frame_id}), flush=True)
+        if self.print_tf:
+            p = msg.pose.pose
+            print("POSE " + json.dumps({
+                "stamp": stamp(msg.header), "frame_id": msg.header.frame_id,
+                "child_frame_id": msg.child_frame_id,
+                "position": [p.position.x, p.position.y, p.position.z],
+                "orientation": [p.orientation.x, p.orientation.y, p.orientation.z,
+                                p.orientation.w]}), flush=True)
+
+    def on_tf(self, msg):
+        print("TF " + json.dumps([{
+            "stamp": stamp(t.header), "parent": t.header.frame_id, "child": t.child_frame_id,
+            "translation": [t.transform.translation.x, t.transform.translation.y,
+                            t.transform.translation.z],
+            "rotation": [t.transform.rotation.x, t.transform.rotation.y,
+                         t.transform.rotation.z, t.transform.rotation.w]}
+            for t in msg.transforms]), flush=True)
 
     def on_hazards(self, msg):
         self.hazards_seen += 1

@@ -20,7 +20,7 @@ import numpy as np
 import pytest
 from ros_fixtures import skip_or_fail, wait_for
 
-from turtlescout.descriptions import TURTLEBOT2
+from turtlescout.descriptions import TURTLEBOT2, TURTLEBOT4
 from turtlescout.msgs import (
     Bumper,
     BumperEvent,
@@ -31,13 +31,14 @@ from turtlescout.msgs import (
     Twist,
 )
 from turtlescout.ros import ros2
+from turtlescout.ros.create_msgs import TF2_MSGS
 from turtlescout.ros.graph import RosUnavailable
-from turtlescout.ros.topics import robot_transforms
+from turtlescout.ros.topics import BASE_LINK, Transform, robot_transforms
 
 # lark-parser 0.12 (a dependency of the rosidl wheels) imports the deprecated sre_parse.
 pytestmark = pytest.mark.filterwarnings("ignore:module 'sre_:DeprecationWarning")
 
-ECHOED = ("scan", "odom", "bumper", "twist", "map", "clock")
+ECHOED = ("scan", "odom", "bumper", "twist", "map", "clock", "tf")
 SIM_TIME = 42.5
 
 CHILD = r"""
@@ -77,6 +78,8 @@ MAP = OccupancyGrid(5.5, 0.05, -1.0, -2.0,
                     np.array([[-1, 0, 100, 0], [0, 0, -1, 100], [100, -1, 0, 0]], np.int8),
                     "map")
 CLOCKS = (7.25, 1_000_000.000_5)
+TFS = (robot_transforms(1.0, 0.5, 0.25, 0.1, TURTLEBOT2),  # three frames
+       robot_transforms(2.5, -1.0, 3.0, -3.0, TURTLEBOT4, BASE_LINK))  # two
 
 
 def same_scan(a: LaserScan, b: LaserScan) -> bool:
@@ -96,6 +99,13 @@ def same_odom(a: Odometry, b: Odometry) -> bool:
             and a.pose_covariance == b.pose_covariance)
 
 
+def same_tf(a: list[Transform], b: list[Transform]) -> bool:
+    return len(a) == len(b) and all(
+        (s.parent, s.child, s.x, s.y, s.z) == (t.parent, t.child, t.x, t.y, t.z)
+        and s.stamp == pytest.approx(t.stamp, abs=1e-9)
+        and abs(math.remainder(s.yaw - t.yaw, math.tau)) < 1e-12 for s, t in zip(a, b, strict=True))
+
+
 def same_map(a: OccupancyGrid, b: OccupancyGrid) -> bool:
     return (a.stamp == b.stamp and a.resolution == pytest.approx(b.resolution, rel=1e-6)
             and (a.origin_x, a.origin_y, a.frame_id) == (b.origin_x, b.origin_y, b.frame_id)
@@ -112,6 +122,7 @@ SENT = {
     "twist": (TWISTS, lambda a, b: a == b),
     "map": ((MAP,), same_map),
     "clock": (CLOCKS, lambda a, b: a == pytest.approx(b, abs=1e-9)),
+    "tf": (TFS, same_tf),
 }
 
 
@@ -148,9 +159,6 @@ def test_every_kind_round_trips_between_two_processes(ros_env):
             pub[kind] = graph.advertise(f"/ts_ping/{kind}", kind, latch=kind == "map")
         # Latched: published once, before the other process even exists.
         pub["map"](MAP)
-        # tf has no ROS 2 wheel: publishing it is a no-op, not an error.
-        graph.advertise("/tf", "tf")(robot_transforms(1.0, 0.5, 0.25, 0.1, TURTLEBOT2))
-        assert graph.peers("/tf") == 0
 
         # Our own /clock drives our node's clock (use_sim_time).
         clock = graph.advertise("/clock", "clock")
@@ -203,6 +211,48 @@ def test_every_kind_round_trips_between_two_processes(ros_env):
     assert not graph.ok()
     assert graph.peers("/ts_ping/scan") == 0
     graph.close()  # twice is fine
+
+
+def test_tf_has_tf2_ros_qos(ros_env):
+    require_ros2()
+    if not TF2_MSGS.available():
+        skip_or_fail(TF2_MSGS.missing_hint)
+    from rclpy.qos import DurabilityPolicy, ReliabilityPolicy
+
+    graph = ros2.Ros2Graph("ts_tf_qos", False)
+    try:
+        graph.advertise("/tf", "tf")
+        graph.advertise("/tf_static", "tf", latch=True)
+        for topic, depth, durability in (("/tf", 100, DurabilityPolicy.VOLATILE),
+                                         ("/tf_static", 1, DurabilityPolicy.TRANSIENT_LOCAL)):
+            [info] = graph.node.get_publishers_info_by_topic(topic)
+            assert info.topic_type == "tf2_msgs/msg/TFMessage"
+            assert info.qos_profile.reliability == ReliabilityPolicy.RELIABLE
+            assert info.qos_profile.durability == durability
+            assert graph._pubs[topic].qos_profile.depth == depth  # (discovery has no depth)
+    finally:
+        graph.close()
+
+
+def test_without_tf2_msgs_tf_is_off_in_one_warning(ros_env, monkeypatch, caplog):
+    require_ros2()
+    monkeypatch.setitem(sys.modules, "tf2_msgs", None)  # as if never built
+    monkeypatch.setitem(sys.modules, "tf2_msgs.msg", None)
+    graph = ros2.Ros2Graph("ts_no_tf", False)
+    try:
+        with caplog.at_level("WARNING", logger=ros2.__name__):
+            publish = graph.advertise("/tf", "tf")
+            publish(robot_transforms(1.0, 0.5, 0.25, 0.1, TURTLEBOT2))  # dropped
+            graph.advertise("/tf_static", "tf", latch=True)
+            graph.subscribe("/tf", "tf", print)
+        assert graph.peers("/tf") == 0
+        assert graph.node.get_publishers_info_by_topic("/tf") == []
+    finally:
+        graph.close()
+    [record] = caplog.records
+    assert record.getMessage() == ros2.NO_TF
+    assert "\n" not in ros2.NO_TF and ros2.NO_TF.startswith("/tf is off: ")
+    assert "turtlescout ros build-msgs" in ros2.NO_TF
 
 
 def test_a_process_that_never_closes_exits_cleanly(ros_env):

@@ -1,5 +1,6 @@
-"""Field conversions both ROS generations share: their LaserScan and Odometry messages
-have the same fields, only their stamps differ (the caller converts those)."""
+"""Field conversions both ROS generations share: their LaserScan, Odometry and
+TransformStamped messages have the same fields, only their stamps differ (the caller
+converts those)."""
 
 from __future__ import annotations
 
@@ -7,6 +8,7 @@ import numpy as np
 
 from turtlescout.geometry import quaternion_to_yaw, yaw_to_quaternion
 from turtlescout.msgs import LaserScan, Odometry
+from turtlescout.ros.topics import Transform
 
 
 def scan_from_ros(msg, stamp: float) -> LaserScan:
@@ -39,3 +41,22 @@ def fill_odometry(msg, odom: Odometry):
     msg.twist.twist.linear.x = float(odom.linear_x)
     msg.twist.twist.angular.z = float(odom.angular_z)
     return msg
+
+
+def fill_transform(msg, transform: Transform):
+    """Set a ``geometry_msgs/TransformStamped``'s child frame and transform from
+    ``transform`` (not its header: the caller stamps it, in ``transform.parent``)."""
+    msg.child_frame_id = transform.child
+    t = msg.transform
+    t.translation.x, t.translation.y = float(transform.x), float(transform.y)
+    t.translation.z = float(transform.z)
+    _, _, t.rotation.z, t.rotation.w = yaw_to_quaternion(transform.yaw)
+    return msg
+
+
+def transform_from_ros(msg, stamp: float) -> Transform:
+    """A ``geometry_msgs/TransformStamped`` as turtlescout's planar :class:`Transform`
+    (its rotation about z)."""
+    t, q = msg.transform.translation, msg.transform.rotation
+    return Transform(stamp, msg.header.frame_id, msg.child_frame_id, t.x, t.y,
+                     quaternion_to_yaw(q.x, q.y, q.z, q.w), t.z)

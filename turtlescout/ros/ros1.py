@@ -14,9 +14,13 @@ from typing import Any
 import numpy as np
 
 from turtlescout.errors import InputError
-from turtlescout.geometry import yaw_to_quaternion
 from turtlescout.msgs import Bumper, BumperEvent, BumperState, LaserScan, Odometry, Twist
-from turtlescout.ros.convert import fill_odometry, odometry_from_ros, scan_from_ros
+from turtlescout.ros.convert import (
+    fill_odometry,
+    fill_transform,
+    odometry_from_ros,
+    scan_from_ros,
+)
 from turtlescout.ros.topics import TB4_ROS1, Transform
 from turtlescout.ros.transport import ROS2_ONLY_KINDS, RosUnavailable
 
@@ -187,16 +191,10 @@ class Ros1Graph:
         return m
 
     def _to_tf(self, transforms: list[Transform]):
-        geometry = self._m["geometry"]
-        out = []
-        for t in transforms:
-            ts = geometry.TransformStamped(header=self._header(t.stamp, t.parent),
-                                           child_frame_id=t.child)
-            ts.transform.translation.x, ts.transform.translation.y = t.x, t.y
-            ts.transform.translation.z = t.z
-            _, _, ts.transform.rotation.z, ts.transform.rotation.w = yaw_to_quaternion(t.yaw)
-            out.append(ts)
-        return self._m["tf2"].TFMessage(transforms=out)
+        stamped = self._m["geometry"].TransformStamped
+        return self._m["tf2"].TFMessage(transforms=[
+            fill_transform(stamped(header=self._header(t.stamp, t.parent)), t)
+            for t in transforms])
 
     def _to_clock(self, t: float):
         return self._m["rosgraph"].Clock(clock=self._time(t))

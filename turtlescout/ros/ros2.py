@@ -10,13 +10,17 @@ The wheels carry one middleware, Fast DDS (``rmw_fastrtps_cpp``), linked into rc
 ``RMW_IMPLEMENTATION``, if set, must name it (rcl would exit the process otherwise).
 ``ROS_DOMAIN_ID`` and ``ROS_AUTOMATIC_DISCOVERY_RANGE`` work as usual.
 
-There is no wheel of ``tf2_msgs`` nor of ``kobuki_ros_interfaces``: bumper events go
-as ``std_msgs/UInt8MultiArray`` ``[bumper, state]``, and a ``tf`` publisher is a
-no-op (:data:`NO_TF`), for the TurtleBot 4's tree as for the TurtleBot 2's.
+There is no wheel of ``kobuki_ros_interfaces``: bumper events go as
+``std_msgs/UInt8MultiArray`` ``[bumper, state]``. Nor is there one of ``tf2_msgs``:
+``tf`` (``tf2_msgs/TFMessage``) is built by ``turtlescout ros build-msgs``, and
+imported when first used; where it is missing, a ``tf`` publisher is a no-op and the
+graph says so once, in one line (:data:`NO_TF`). ``tf`` goes out with tf2_ros's QoS:
+reliable, volatile, depth 100 (``/tf``), or reliable and transient local, depth 1, when
+latched (``/tf_static``).
 
 The TurtleBot 4's kinds: ``twist_stamped`` (``geometry_msgs/TwistStamped``, a wheel)
 and ``hazards`` (``irobot_create_msgs/HazardDetectionVector``, built by ``turtlescout
-ros build-msgs``; imported when first used, with
+ros build-msgs`` too; imported when first used, with
 :func:`~turtlescout.ros.create_msgs.require_create_msgs`'s one line if it is missing).
 """
 
@@ -49,16 +53,21 @@ from turtlescout.msgs import (
     Odometry,
     Twist,
 )
-from turtlescout.ros.convert import fill_odometry, odometry_from_ros, scan_from_ros
+from turtlescout.ros.convert import (
+    fill_odometry,
+    fill_transform,
+    odometry_from_ros,
+    scan_from_ros,
+    transform_from_ros,
+)
+from turtlescout.ros.create_msgs import CREATE_MSGS, TF2_MSGS, MsgPackage
+from turtlescout.ros.topics import Transform
 from turtlescout.ros.transport import KINDS, HazardVector, RosUnavailable
 
 INSTALL_HINT = ("ROS 2 not found for this Python: pip install 'turtlescout[ros2]' in a venv of "
                 "its own, not ROS 1's (README: Your ROS node)")
 RMW = "rmw_fastrtps_cpp"  # the one middleware the wheels ship, linked into rclpy
-NO_TF = (
-    "tf is not published on ROS 2: there is no tf2_msgs wheel "
-    "(see README 'Your ROS node')"
-)
+NO_TF = f"/tf is off: {TF2_MSGS.missing_hint}"
 SPIN_PERIOD = 0.1  # s, how often the spin thread looks at its stop flag
 
 log = logging.getLogger(__name__)
@@ -124,7 +133,7 @@ def import_rclpy() -> tuple[Any, dict[str, Any]]:
 
 
 def _no_tf(value: Any) -> None:
-    """Drop a ``tf`` value: see :data:`NO_TF`."""
+    """Drop a ``tf`` value where ``tf2_msgs`` is not built: see :data:`NO_TF`."""
 
 
 class Ros2Graph:
@@ -182,6 +191,10 @@ class Ros2Graph:
             "sub": QoSProfile(depth=10, reliability=reliable),
             # rclcpp::SensorDataQoS, as the TurtleBot 4 sends its scan and hazards.
             "sensor_pub": qos_profile_sensor_data,
+            # tf2_ros's DynamicBroadcasterQoS and DynamicListenerQoS (/tf); latched, a tf
+            # publisher is "latched", its StaticBroadcasterQoS (/tf_static).
+            "tf": QoSProfile(depth=100, reliability=reliable,
+                             durability=DurabilityPolicy.VOLATILE),
         }
         m = self._m
         self._kinds: dict[str, tuple[Any, Callable, Callable]] = {
@@ -194,9 +207,14 @@ class Ros2Graph:
             "map": (m["nav"].OccupancyGrid, self._to_map, self._from_map),
             "clock": (m["rosgraph"].Clock, self._to_clock, self._from_clock),
         }
-        # ("hazards" is added by _kind, when first used: irobot_create_msgs is built.)
+        # ("hazards" and "tf" are added by _kind, when first used: their messages are built.)
+        self._built: dict[str, tuple[MsgPackage, str, Callable, Callable]] = {
+            "hazards": (CREATE_MSGS, "HazardDetectionVector", self._to_hazards,
+                        self._from_hazards),
+            "tf": (TF2_MSGS, "TFMessage", self._to_tf, self._from_tf)}
         self._sub_qos = {"scan": "sensor", "map": "latched", "clock": "sensor",
-                         "hazards": "sensor"}
+                         "hazards": "sensor", "tf": "tf"}
+        self._tf_said = False
         self._pubs: dict[str, Any] = {}
         self._subs: dict[str, list[Any]] = {}
         self._lock = threading.Lock()
@@ -217,15 +235,16 @@ class Ros2Graph:
 
         ``latch`` makes the publisher transient-local (late subscribers get the last
         message); ``best_effort`` gives it sensor-data QoS (best effort, volatile, depth
-        5), which only best-effort subscriptions match. ``tf`` gives a function that
-        drops its value (:data:`NO_TF`).
+        5), which only best-effort subscriptions match. ``tf`` has tf2_ros's QoS (see
+        the module); without a built ``tf2_msgs`` it gives a function that drops its
+        value, and the first such call warns (:data:`NO_TF`).
         """
         self._check_kind(kind)
-        if kind == "tf":
-            log.info(NO_TF)
+        if kind == "tf" and not self._tf_built():
             return _no_tf
         msg_class, to_ros, _ = self._kind(kind)
-        qos = "latched" if latch else "sensor_pub" if best_effort else "pub"
+        qos = ("latched" if latch else "sensor_pub" if best_effort
+               else "tf" if kind == "tf" else "pub")
         with self._lock, self._topic_errors(topic):
             pub = self._node.create_publisher(msg_class, topic, self._qos[qos])
             self._pubs[topic] = pub
@@ -240,11 +259,11 @@ class Ros2Graph:
         """Call ``callback`` with each message on ``topic`` as a turtlescout value.
 
         Callbacks run in the graph's spin thread; an exception in one is logged and
-        does not stop the others. Subscribing to ``tf`` does nothing (:data:`NO_TF`).
+        does not stop the others. Without a built ``tf2_msgs``, subscribing to ``tf``
+        does nothing (and warns once, :data:`NO_TF`).
         """
         self._check_kind(kind)
-        if kind == "tf":
-            log.info(NO_TF)
+        if kind == "tf" and not self._tf_built():
             return
         msg_class, _, from_ros = self._kind(kind)
 
@@ -306,16 +325,25 @@ class Ros2Graph:
             raise InputError(f"ROS kind {kind!r}: expected one of {', '.join(KINDS)}")
 
     def _kind(self, kind: str) -> tuple[Any, Callable, Callable]:
-        """The message class and conversions of ``kind`` (importing the TurtleBot 4's
-        ``irobot_create_msgs`` for ``hazards`` when first asked)."""
-        if kind == "hazards" and kind not in self._kinds:
-            from turtlescout.ros.create_msgs import require_create_msgs
-
-            require_create_msgs()  # one line: run turtlescout ros build-msgs
-            self._m["create"] = importlib.import_module("irobot_create_msgs.msg")
-            self._kinds[kind] = (self._m["create"].HazardDetectionVector, self._to_hazards,
-                                 self._from_hazards)
+        """The message class and conversions of ``kind`` (importing the messages that
+        ``turtlescout ros build-msgs`` builds when first asked: the TurtleBot 4's
+        ``irobot_create_msgs`` for ``hazards``, ``tf2_msgs`` for ``tf``)."""
+        if kind in self._built and kind not in self._kinds:
+            package, name, to_ros, from_ros = self._built[kind]
+            package.require()  # one line: run turtlescout ros build-msgs
+            self._m[package.name] = importlib.import_module(f"{package.name}.msg")
+            self._kinds[kind] = (getattr(self._m[package.name], name), to_ros, from_ros)
         return self._kinds[kind]
+
+    def _tf_built(self) -> bool:
+        """Whether ``tf2_msgs`` is built; the first time it is not, :data:`NO_TF` is said
+        (a warning: one line)."""
+        if "tf" in self._kinds or TF2_MSGS.available():
+            return True
+        if not self._tf_said:
+            self._tf_said = True
+            log.warning(NO_TF)
+        return False
 
     @contextlib.contextmanager
     def _topic_errors(self, topic: str):
@@ -402,7 +430,7 @@ class Ros2Graph:
         return Twist(float(msg.twist.linear.x), float(msg.twist.angular.z))
 
     def _to_hazards(self, vector: HazardVector):
-        create = self._m["create"]
+        create = self._m[CREATE_MSGS.name]
         return create.HazardDetectionVector(
             header=self._header(vector.stamp, vector.frame_id),
             detections=[create.HazardDetection(header=self._header(d.stamp, d.frame_id),
@@ -414,6 +442,15 @@ class Ros2Graph:
             HazardDetection(self._seconds(d.header.stamp), HazardType(d.type),
                             d.header.frame_id) for d in msg.detections),
             msg.header.frame_id)
+
+    def _to_tf(self, transforms: list[Transform]):
+        stamped = self._m["geometry"].TransformStamped
+        return self._m[TF2_MSGS.name].TFMessage(transforms=[
+            fill_transform(stamped(header=self._header(t.stamp, t.parent)), t)
+            for t in transforms])
+
+    def _from_tf(self, msg) -> list[Transform]:
+        return [transform_from_ros(t, self._seconds(t.header.stamp)) for t in msg.transforms]
 
     def _to_map(self, grid: OccupancyGrid):
         m = self._m["nav"].OccupancyGrid()

@@ -22,9 +22,9 @@ hazards        HazardVector                    irobot_create_msgs/HazardDetectio
                                                (ROS 2 only; ``turtlescout ros
                                                build-msgs``)
 map            OccupancyGrid                   nav_msgs/OccupancyGrid
-tf             list of topics.Transform        tf2_msgs/TFMessage (ROS 1);
-                                               not published on ROS 2 (no tf2_msgs
-                                               wheel)
+tf             list of topics.Transform        tf2_msgs/TFMessage (ROS 2: ``turtlescout
+                                               ros build-msgs``; without it, not
+                                               published, said in one line)
 clock          float (sim seconds)             rosgraph_msgs/Clock
 =============  ==============================  ===================================
 """
