@@ -47,6 +47,7 @@ from pathlib import Path
 from turtlescout.errors import InputError
 
 BUILD_COMMAND = "turtlescout ros build-msgs"
+DOCS = "docs/ros.md: The messages turtlescout builds for ROS 2 Jazzy"  # what the hints cite
 TOOLS_HINT = "install cmake and g++ (Debian: apt-get install cmake g++ make)"
 # The CMake file every package's CMakeLists.txt includes, shipped once beside this module.
 WHEEL_TARGETS_CMAKE = "wheel_targets.cmake"
@@ -86,12 +87,10 @@ def _first_line(exc: BaseException) -> str:
 @dataclass(frozen=True)
 class MsgPackage:
     """One shipped ament package of messages: the folder ``name`` beside this module,
-    with ``msg/<name>.msg`` for each of ``messages``; ``docs`` is the docs/ros.md
-    section the one-line hint points at."""
+    with ``msg/<name>.msg`` for each of ``messages``."""
 
     name: str
     messages: tuple[str, ...]
-    docs: str
 
     @property
     def files(self) -> tuple[str, ...]:
@@ -103,7 +102,7 @@ class MsgPackage:
     def missing_hint(self) -> str:
         """The one line for code that needs the package where it is not built."""
         return (f"{self.name} is not built for this Python: run '{BUILD_COMMAND}' once "
-                f"in the ROS 2 venv (docs/ros.md: {self.docs})")
+                f"in the ROS 2 venv ({DOCS})")
 
     def shipped(self, relative: str) -> bytes:
         """The bytes of one of :attr:`files`."""
@@ -148,9 +147,8 @@ class MsgPackage:
             raise InputError(self.missing_hint)
 
 
-CREATE_MSGS = MsgPackage("irobot_create_msgs", ("HazardDetection", "HazardDetectionVector"),
-                         "ROS 2 Jazzy and the TurtleBot 4's messages")
-TF2_MSGS = MsgPackage("tf2_msgs", ("TFMessage",), "ROS 2 Jazzy and the TurtleBot 4's messages")
+CREATE_MSGS = MsgPackage("irobot_create_msgs", ("HazardDetection", "HazardDetectionVector"))
+TF2_MSGS = MsgPackage("tf2_msgs", ("TFMessage",))
 PACKAGES = (CREATE_MSGS, TF2_MSGS)  # what build-msgs builds
 MISSING_HINT = CREATE_MSGS.missing_hint
 
