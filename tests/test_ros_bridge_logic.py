@@ -333,3 +333,41 @@ def test_tb4_drive_reads_hazards_and_publishes_twist_stamped():
     assert second.right and second.events == ()  # still pressed, no news
     assert not third.any and [(e.bumper, e.state) for e in third.events] == [
         (Bumper.RIGHT, BumperState.RELEASED)]
+
+
+@pytest.mark.parametrize(("flags", "contest", "robot"), [
+    ((), DEFAULT_CONTEST, DEFAULT_CONTEST.robot),
+    (("--contest", "mie443-2026"), MIE443_2026, TURTLEBOT4),
+    (("--contest", "mie443-2026", "--robot", "turtlebot2"), MIE443_2026,
+     DEFAULT_CONTEST.robot),
+], ids=["2021", "2026", "2026-turtlebot2"])
+def test_ros_drive_takes_the_rules_and_the_robot_from_contest(monkeypatch, capsys, flags,
+                                                              contest, robot):
+    import turtlescout.ros.create_msgs as create_msgs
+    import turtlescout.ros.drive_node as drive_node
+    import turtlescout.ros.graph as ros_graph
+    from turtlescout.cli import main
+
+    seen = {}
+
+    class Finished:  # the drive node, done at once: what ros drive built for it
+        def __init__(self, graph, topics, stack):
+            seen.update(topics=topics, info=stack.info, governor=stack.governor)
+            self.finished, self.steps, self.error = threading.Event(), 0, None
+            self.finished.set()
+
+        def stop(self):
+            pass
+
+    monkeypatch.setattr(drive_node, "DriveNode", Finished)
+    monkeypatch.setattr(ros_graph, "connect", lambda generation, name, **kw: MemoryGraph())
+    monkeypatch.setattr(create_msgs, "require_create_msgs", lambda: None)  # (not built here)
+    assert main(["ros", "drive", "--ros", "2", "--mapper", "odometry", *flags]) == 0
+    info = seen["info"]
+    assert info.robot == robot and info.rules == contest.rules  # 480 s in 2026, 900 in 2021
+    assert info.time_limit_s == contest.rules.time_limit_s
+    assert info.control_period_s == contest.rules.control_period_s
+    assert seen["governor"].rules == contest.rules  # the speed limits it holds to
+    assert seen["governor"].robot == robot
+    assert seen["topics"] == topics_for(robot, "2")
+    assert "done after 0 steps" in capsys.readouterr().err

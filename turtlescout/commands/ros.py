@@ -18,14 +18,14 @@ from turtlescout.commands.common import (
 )
 from turtlescout.descriptions import ROBOTS
 from turtlescout.errors import InputError
-from turtlescout.rulebook import DEFAULT_CONTEST
+from turtlescout.rulebook import DEFAULT_CONTEST, contest_profile
 
 ROBOT_GONE_S = 2.0  # ros drive ends when the robot's /scan has been gone this long
 
 
 def register(sub) -> None:
     """Add ``ros sim``, ``ros drive``, ``ros kobuki-msgs`` and ``ros build-msgs`` to ``sub``."""
-    from turtlescout.commands.run import add_contest_arguments
+    from turtlescout.commands.run import add_contest_arguments, add_contest_choice
     from turtlescout.robot.controllers.base import DEFAULT_CONTROLLER
     from turtlescout.robot.mapping.base import DEFAULT_MAPPER
 
@@ -57,21 +57,24 @@ def register(sub) -> None:
     drive = verbs.add_parser(
         "drive", help="a turtlescout controller as a ROS node on a robot's topics",
         description="Subscribes /scan, /odom and the bumper events, and publishes the "
-                    "controller's governed command on /cmd_vel_mux/input/teleop.")
+                    "controller's governed command on /cmd_vel_mux/input/teleop; the "
+                    "contest (--contest) gives the robot, the rules the governor holds "
+                    "the command to, the time limit and the mapper.")
+    add_contest_choice(drive, robot_help="another robot than the contest's, whose topics to "
+                                         "use (turtlebot4: /hazard_detection and "
+                                         "TwistStamped /cmd_vel, --ros 2 only)")
     drive.add_argument("--controller", default=DEFAULT_CONTROLLER,
                        help=f"built-in name or module:Class (default {DEFAULT_CONTROLLER})")
-    drive.add_argument("--mapper", default=DEFAULT_MAPPER,
-                       help=f"mapper (default {DEFAULT_MAPPER})")
+    drive.add_argument("--mapper", default=None,
+                       help=f"mapper (default: the contest's, {DEFAULT_MAPPER} for both)")
     drive.add_argument("--governor", default="strict", choices=("strict", "scan", "off"),
                        help="speed governor (default strict)")
     drive.add_argument("--seed", type=non_negative_int, default=0, help="run seed (default 0)")
-    drive.add_argument("--time-limit", type=positive_float, default=DEFAULT_TIME_LIMIT_S,
+    drive.add_argument("--time-limit", type=positive_float, default=None,
                        metavar="S", help="stop after this many seconds of scan time "
-                                         f"(default {DEFAULT_TIME_LIMIT_S:.0f})")
-    drive.add_argument("--robot", default=None, choices=list(ROBOTS),
-                       help="the robot whose topics to use (default the TurtleBot 2's; "
-                            "turtlebot4: /hazard_detection and TwistStamped /cmd_vel, "
-                            "--ros 2 only)")
+                                         "(default: the contest's, "
+                                         f"{DEFAULT_TIME_LIMIT_S:.0f} in "
+                                         f"{DEFAULT_CONTEST.name})")
     _add_ros_argument(drive)
     drive.set_defaults(func=cmd_drive)
 
@@ -182,6 +185,7 @@ def cmd_drive(args) -> int:
     """Drive a ROS robot with a turtlescout controller until the time limit or Ctrl-C."""
     from dataclasses import replace
 
+    from turtlescout.commands.run import apply_contest
     from turtlescout.contest.runner import robot_stack
     from turtlescout.errors import check_number
     from turtlescout.robot.controllers.base import load_controller
@@ -190,8 +194,9 @@ def cmd_drive(args) -> int:
     from turtlescout.ros.graph import connect
     from turtlescout.ros.topics import topics_for
 
-    contest = DEFAULT_CONTEST
-    robot = ROBOTS[args.robot] if args.robot else contest.robot
+    apply_contest(args)  # --robot, --mapper and --time-limit: the contest's unless given
+    contest = contest_profile(args.contest)
+    robot = ROBOTS[args.robot]
     topics = topics_for(robot, args.ros)  # the TurtleBot 4: ROS 2 only, one line
     if topics.hazards is not None:
         from turtlescout.ros.create_msgs import require_create_msgs

@@ -57,12 +57,7 @@ def add_contest_arguments(run: argparse.ArgumentParser, governor_default: str = 
     from turtlescout.sim.odometry import NOISE_PROFILES
     from turtlescout.world.families import DEFAULT_FAMILY, FAMILIES
 
-    run.add_argument("--contest", default=DEFAULT_CONTEST.name, choices=list(CONTESTS),
-                     help=f"the contest: its robot, rules, time limit and default mapper "
-                          f"(default {DEFAULT_CONTEST.name}; mie443-2026: the TurtleBot 4, "
-                          f"480 s)")
-    run.add_argument("--robot", default=None, choices=list(ROBOTS),
-                     help="another robot than the contest's")
+    add_contest_choice(run)
     where = run.add_mutually_exclusive_group()
     where.add_argument("--world", type=Path,
                        help="a turtlescout-world/1 YAML file or a Gazebo .world file")
@@ -99,6 +94,17 @@ def add_contest_arguments(run: argparse.ArgumentParser, governor_default: str = 
                      help="also record the run, in the format of PATH's suffix: .mcap: "
                           "Foxglove channels (protobuf, for Foxglove Studio); .bag: ROS 1 "
                           "bag; DIR.rosbag2 (or DIR): ROS 2 bag (MCAP, ros2msg)")
+
+
+def add_contest_choice(parser: argparse.ArgumentParser,
+                       robot_help: str = "another robot than the contest's") -> None:
+    """``--contest`` and ``--robot`` (shared by ``run``, ``ros sim`` and ``ros drive``);
+    :func:`apply_contest` fills in what they leave to the contest."""
+    parser.add_argument("--contest", default=DEFAULT_CONTEST.name, choices=list(CONTESTS),
+                        help=f"the contest: its robot, rules, time limit and default mapper "
+                             f"(default {DEFAULT_CONTEST.name}; mie443-2026: the TurtleBot "
+                             f"4, 480 s)")
+    parser.add_argument("--robot", default=None, choices=list(ROBOTS), help=robot_help)
 
 
 def add_live_arguments(parser: argparse.ArgumentParser, speed_default: str) -> None:
