@@ -15,6 +15,13 @@ class InputError(Exception):
     exit_code = 2
 
 
+def first_line(exc: BaseException) -> str:
+    """The first line of ``exc``'s message, or its type's name when it has none (for a
+    one-line error that quotes another's)."""
+    text = str(exc).strip()
+    return text.splitlines()[0] if text else type(exc).__name__
+
+
 def input_error(source: str, where: str, problem: str) -> InputError:
     """Build an :class:`InputError` as ``source: where: problem``."""
     parts = [p for p in (source, where, problem) if p]

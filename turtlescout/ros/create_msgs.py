@@ -44,7 +44,7 @@ from dataclasses import dataclass
 from importlib import metadata, resources
 from pathlib import Path
 
-from turtlescout.errors import InputError
+from turtlescout.errors import InputError, first_line
 
 BUILD_COMMAND = "turtlescout ros build-msgs"
 DOCS = "docs/ros.md: The messages turtlescout builds for ROS 2 Jazzy"  # what the hints cite
@@ -79,15 +79,10 @@ def _shipped(relative: str) -> bytes:
     return node.read_bytes()
 
 
-def _first_line(exc: BaseException) -> str:
-    text = str(exc).strip()
-    return text.splitlines()[0] if text else type(exc).__name__
-
-
 @dataclass(frozen=True)
 class MsgPackage:
     """One shipped ament package of messages: the folder ``name`` beside this module,
-    with ``msg/<name>.msg`` for each of ``messages``."""
+    with ``msg/<Message>.msg`` for each ``Message`` of ``messages``."""
 
     name: str
     messages: tuple[str, ...]
@@ -132,7 +127,7 @@ class MsgPackage:
                 if cls._TYPE_SUPPORT is None:
                     return f"{self.name}/msg/{message} has no type support"
         except Exception as exc:  # ImportError, or ROS 1's class of the same name
-            return _first_line(exc)
+            return first_line(exc)
         return None
 
     def available(self) -> bool:

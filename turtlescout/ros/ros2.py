@@ -40,7 +40,7 @@ from typing import Any
 
 import numpy as np
 
-from turtlescout.errors import InputError
+from turtlescout.errors import InputError, first_line
 from turtlescout.geometry import split_nanoseconds, to_nanoseconds
 from turtlescout.msgs import (
     Bumper,
@@ -85,11 +85,6 @@ _MESSAGE_MODULES = {
 # -- importing rclpy ----------------------------------------------------------------
 
 
-def _first_line(exc: BaseException) -> str:
-    text = str(exc).strip()
-    return text.splitlines()[0] if text else type(exc).__name__
-
-
 def import_rclpy() -> tuple[Any, dict[str, Any]]:
     """Import rclpy and the message modules the bridge uses.
 
@@ -118,7 +113,7 @@ def import_rclpy() -> tuple[Any, dict[str, Any]]:
         modules = {key: importlib.import_module(name)
                    for key, name in _MESSAGE_MODULES.items()}
     except ImportError as exc:
-        raise RosUnavailable(f"{INSTALL_HINT} ({_first_line(exc)})") from None
+        raise RosUnavailable(f"{INSTALL_HINT} ({first_line(exc)})") from None
     for key, cls in (("sensor", "LaserScan"), ("nav", "Odometry"), ("geometry", "Twist"),
                      ("std", "UInt8MultiArray"), ("rosgraph", "Clock"), ("builtin", "Time")):
         # ROS 1's Debian packages have the same module names: check the class is ROS 2's.
@@ -179,7 +174,7 @@ class Ros2Graph:
                                                parameter_overrides=overrides)
         except Exception as exc:
             self._context.try_shutdown()
-            raise InputError(f"ROS 2 node name {node_name!r}: {_first_line(exc)}") from None
+            raise InputError(f"ROS 2 node name {node_name!r}: {first_line(exc)}") from None
         reliable = ReliabilityPolicy.RELIABLE
         self._qos = {
             "pub": QoSProfile(depth=10, reliability=reliable),
@@ -352,7 +347,7 @@ class Ros2Graph:
         try:
             yield
         except NameValidationException as exc:
-            raise InputError(f"ROS 2 topic {topic!r}: {_first_line(exc)}") from None
+            raise InputError(f"ROS 2 topic {topic!r}: {first_line(exc)}") from None
 
     def _spin(self) -> None:
         from rclpy.executors import ExternalShutdownException
