@@ -627,8 +627,8 @@ def test_a_tb4_ros2_bag_has_hazard_detection_and_twist_stamped(corridor, tmp_pat
     assert types["/hazard_detection"] == HAZARD_VECTOR
     assert types["/cmd_vel"] == "geometry_msgs/msg/TwistStamped"
     assert "/events/bumper" not in types  # the Create 3 has no kobuki bumper events
-    assert reliability["/scan"] == reliability["/hazard_detection"] == "BEST_EFFORT"
-    assert reliability["/odom"] == "RELIABLE"
+    assert reliability["/hazard_detection"] == "BEST_EFFORT"  # as the Create 3 sends it
+    assert reliability["/scan"] == reliability["/odom"] == "RELIABLE"  # as sllidar_ros2
     assert len(msgs["/hazard_detection"]) == STEPS  # every step, empty when nothing is hit
     assert {m.header.frame_id for m in msgs["/hazard_detection"]} == {"base_link"}
     bumps = [d for m in msgs["/hazard_detection"] for d in m.detections]
