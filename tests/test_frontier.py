@@ -8,7 +8,7 @@ import pytest
 from scipy import ndimage
 
 from turtlescout import play
-from turtlescout.descriptions import TURTLEBOT2
+from turtlescout.descriptions import TURTLEBOT2, TURTLEBOT4
 from turtlescout.msgs import BumperStates, LaserScan, Observation, OccupancyGrid, Odometry
 from turtlescout.robot.controllers.base import ControllerInfo
 from turtlescout.robot.controllers.frontier import (
@@ -87,6 +87,27 @@ def test_costmap_inflates_obstacles_by_the_robot():
     # cells closer than 0.248 m to the wall row are not traversable: 4 on each side
     assert blocked.min() >= 30 - cm.i0 - 5 and blocked.max() <= 30 - cm.i0 + 5
     assert row[30 - cm.i0 - 6] and row[30 - cm.i0 + 6]
+
+
+def test_a_speck_of_unknown_in_a_corridor_does_not_cut_it_for_a_360_degree_scan():
+    """A thinned 360-degree scan leaves single unknown cells in seen floor; their unknown
+    clearance would cut a 0.8 m corridor in two. The Kinect's costmap keeps them."""
+    data = np.full((40, 80), OccupancyGrid.FREE, dtype=np.int8)
+    data[:12, :] = data[28:, :] = OccupancyGrid.OCCUPIED  # a corridor 16 cells (0.8 m) wide
+    data[20, 40] = OccupancyGrid.UNKNOWN  # a speck in the middle
+    data[12:28, 79] = OccupancyGrid.UNKNOWN  # the corridor's unseen far end: no speck
+    grid = grid_of(data)
+    lidar = CostmapParams.for_robot(TURTLEBOT4, DEFAULT_CONTEST.rules)
+    assert lidar.unknown_speck_cells > 0 and COSTMAP.unknown_speck_cells == 0
+    start = grid.origin_x + 10.5 * grid.resolution, grid.origin_y + 20.5 * grid.resolution
+    for params, through in ((lidar, True), (COSTMAP, False)):
+        cm = build_costmap(grid, None, start, params=params)
+        times = TravelTimes(cm, cm.cell(*start))
+        beyond = cm.cell(start[0] + 3.0, start[1])  # 60 cells on, past the speck
+        assert np.isfinite(times.seconds[beyond]) == through
+    # The far end stays unknown for both: it is no speck (it touches the window's edge).
+    cm = build_costmap(grid, None, start, params=lidar)
+    assert not cm.traversable[cm.cell(grid.origin_x + 79.5 * grid.resolution, start[1])]
 
 
 def bent_corridor() -> OccupancyGrid:

@@ -24,6 +24,12 @@ INFLATION_MARGIN_M = 0.08  # closer is lethal: thin wall ends seen edge-on map a
 # short, and the SLAM's pose is off by 1-3 cm
 UNKNOWN_MARGIN_M = 0.05  # how far from unknown cells a path keeps
 SLOW_ZONE_MARGIN_M = 0.15  # beyond the rules' near clearance: the governor's slow zone
+# Unknown pockets of at most this many cells, enclosed by the known area, are floor: the
+# gaps a mapper's free-space sampling leaves (a 360-degree scan's, thinned the most:
+# gmapping.for_scan) or a SLAM map's noise. Nothing hides in one: a wall there would have
+# been hit, and marked. Otherwise a speck's unknown clearance can cut a corridor in two.
+UNKNOWN_SPECK_CELLS = 4
+EIGHT_CONNECTED = np.ones((3, 3), dtype=bool)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -42,15 +48,20 @@ class CostmapParams:
     # Optimistic planning: unknown cells count as free (for a robot boxed in by what
     # it has not seen yet, e.g. in a corner whose room lies beyond the scan's range).
     unknown_is_free: bool = False
+    # Unknown pockets of at most this many cells count as free (0: none do).
+    unknown_speck_cells: int = 0
 
     @classmethod
     def for_robot(cls, robot: RobotDescription, rules: ContestRules) -> CostmapParams:
         """The costmap of ``robot`` under ``rules``: its base radius plus the margins
         (:data:`INFLATION_MARGIN_M`, :data:`UNKNOWN_MARGIN_M`; the slow zone is the
         rules' near clearance plus :data:`SLOW_ZONE_MARGIN_M`), and the rules' speeds
-        (the governor's ``scan`` mode)."""
+        (the governor's ``scan`` mode). A 360-degree scan's specks of unknown count as
+        floor (:data:`UNKNOWN_SPECK_CELLS`); the narrow depth scan keeps the costmap the
+        2021 contest's runs were tuned and recorded with, seed for seed."""
         radius = robot.base.radius
         return cls(
+            unknown_speck_cells=UNKNOWN_SPECK_CELLS if robot.scan.all_around else 0,
             robot_radius=radius,
             inflation=radius + INFLATION_MARGIN_M,
             unknown_clearance=radius + UNKNOWN_MARGIN_M,
@@ -138,6 +149,8 @@ def build_costmap(
         occupied = occupied.copy()
         occupied[ei[ok], ej[ok]] = True
         free = free & ~occupied
+    if p.unknown_speck_cells > 0:
+        free = free | _unknown_specks(~(free | occupied), p.unknown_speck_cells)
     if robot_xy is not None:
         ii, jj = np.ogrid[: data.shape[0], : data.shape[1]]
         cx = grid.origin_x + (jj + j0 + 0.5) * res
@@ -159,3 +172,16 @@ def build_costmap(
     spm = np.where(clearance > p.slow_within, 1.0 / p.fast_speed, 1.0 / p.slow_speed)
     spm = np.where(traversable, spm, np.inf)
     return Costmap(grid, int(i0), int(j0), traversable, spm, clearance, to_unknown)
+
+
+def _unknown_specks(unknown: np.ndarray, max_cells: int) -> np.ndarray:
+    """The cells of ``unknown``'s 8-connected pockets of at most ``max_cells`` cells
+    that do not touch the window's edge."""
+    labels, n = ndimage.label(unknown, structure=EIGHT_CONNECTED)
+    if n == 0:
+        return np.zeros(unknown.shape, dtype=bool)
+    small = np.bincount(labels.ravel()) <= max_cells
+    small[0] = False
+    edge = np.concatenate([labels[0], labels[-1], labels[:, 0], labels[:, -1]])
+    small[edge] = False
+    return small[labels]
