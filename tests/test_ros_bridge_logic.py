@@ -10,6 +10,7 @@ from factories import ROBOT, RULES, laser_scan
 
 from turtlescout.descriptions.turtlebot4 import TURTLEBOT4
 from turtlescout.errors import InputError
+from turtlescout.geometry import Pose2D
 from turtlescout.msgs import (
     Bumper,
     BumperEvent,
@@ -19,6 +20,7 @@ from turtlescout.msgs import (
     HazardType,
     LaserScan,
     Observation,
+    OccupancyGrid,
     Odometry,
     Twist,
 )
@@ -311,6 +313,30 @@ def test_a_tb4_sim_publishes_hazards_by_zone_and_takes_twist_stamped():
     assert graph2.kinds["/scan"] == ("scan", False)
     assert graph2.kinds["/events/bumper"] == ("bumper", False)
     assert graph2.kinds["/cmd_vel"] == ("twist", False)
+
+
+def test_a_slam_map_comes_with_the_mappers_map_to_odom():
+    """As slam_toolbox (and slam_gmapping) do: map -> odom puts the odometry's base at
+    the mapper's estimate. An odometry-frame map has no such transform."""
+    graph = MemoryGraph()
+    controller = RosNodeController(graph, topics_for(TURTLEBOT4, "2"),
+                                   announce=lambda line: None)
+    controller.reset(tb4_info())
+    grid = OccupancyGrid(0.0, 0.05, -1.0, -1.0, np.zeros((40, 40), np.int8), "map")
+    odom = Odometry(0.0, 1.0, 0.5, 0.3)
+    estimate = Pose2D(1.1, 0.4, 0.35)
+    controller.step(Observation(0.0, tb4_scan(0.0), BumperStates(), odom, grid, estimate))
+    tf = dict(graph.published)["/tf"]
+    assert [(t.parent, t.child) for t in tf] == [
+        ("map", "odom"), ("odom", "base_link"), ("base_link", "rplidar_link")]
+    correction = Pose2D(tf[0].x, tf[0].y, tf[0].yaw)
+    placed = correction.compose(Pose2D(odom.x, odom.y, odom.yaw))
+    assert placed.as_tuple() == pytest.approx(estimate.as_tuple())
+    graph.published.clear()
+    controller.step(Observation(0.1, tb4_scan(0.1), BumperStates(), odom,
+                                replace(grid, frame_id="odom"), estimate))
+    first = dict(graph.published)["/tf"][0]
+    assert (first.parent, first.child) == ("odom", "base_link")
 
 
 def test_tb4_drive_reads_hazards_and_publishes_twist_stamped():

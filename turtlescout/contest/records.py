@@ -144,6 +144,7 @@ class Metrics(RefereeSummary):
     pose_rmse_m: float | None  # of the mapper's pose estimate against the truth
     final_pose_error_m: float | None
     bumps: list[BumpRecord]
+    loop_closures: NotRequired[int]  # loop-closure edges a graph mapper accepted
     error: NotRequired[str]  # the run's error, one line
     output_errors: NotRequired[dict[str, str]]  # output file -> why it could not be written
 
@@ -208,6 +209,7 @@ class RunRecord:
     coverage: list[float] = field(default_factory=list)
     final_map: OccupancyGrid | None = None
     mapper_profile: str | None = None  # the mapper's parameter profile, if it names one
+    loop_closures: int | None = None  # a graph mapper's accepted loop closures
     bumps: list[Bump] = field(default_factory=list)  # as the referee counted them so far
     explorable: ExplorableArea | None = None  # the scorer's, from the run's start
     metrics: Metrics | dict[str, Any] = field(default_factory=dict)  # once finished: Metrics

@@ -38,6 +38,7 @@ from turtlescout.errors import InputError, as_number
 from turtlescout.geometry import Pose2D
 from turtlescout.msgs import Observation, OccupancyGrid, Twist
 from turtlescout.robot.capabilities import (
+    ClosesLoops,
     KeepsTrajectory,
     Profiled,
     ReportsExploration,
@@ -197,10 +198,11 @@ class Contest:
                 except OSError:  # the terminal it draws on is gone (a dropped ssh): go on
                     self.progress = None
         bumps = self.referee.bumps
-        self.watchers.on_step(
-            StepFrame(now, truth, obs, cmd, status_of(self.controller), coverage,
-                      tuple(bumps[self._bumps_seen:]))
-        )
+        if self.watchers.observers:  # (the frame, and the controller's status, only if watched)
+            self.watchers.on_step(
+                StepFrame(now, truth, obs, cmd, status_of(self.controller), coverage,
+                          tuple(bumps[self._bumps_seen:]))
+            )
         self._bumps_seen = len(bumps)
         self.referee.observe(sim.advance(self.period_s))
         self.steps_left -= 1
@@ -266,6 +268,8 @@ class Contest:
                 raise
             rec.final_map = None if self._obs is None else self._obs.map
         rec.explored_at_s = _explored_at(self.controller, config.time_limit_s)
+        if isinstance(self.mapper, ClosesLoops) and isinstance(self.mapper.loop_closures, int):
+            rec.loop_closures = self.mapper.loop_closures
         try:
             rec.best_trajectory = _best_trajectory(self.mapper, config.world.start)
         except Exception:
@@ -483,6 +487,8 @@ def compute_metrics(rec: RunRecord, referee: Referee, scorer: Scorer) -> Metrics
                           obstacle=b.obstacle, visible=b.visible)
                for b in referee.bumps],
     )
+    if rec.loop_closures is not None:
+        metrics["loop_closures"] = rec.loop_closures
     if rec.error:
         metrics["error"] = rec.error
     return metrics

@@ -86,6 +86,7 @@ from turtlescout.ros.topics import (
     RosGeneration,
     TopicMap,
     Transform,
+    map_to_odom,
     robot_transforms,
     topics_for,
 )
@@ -662,9 +663,8 @@ class RosbagRecorder:
         transforms = robot_transforms(odom.stamp, odom.x, odom.y, odom.yaw, self._robot,
                                       base_frame)
         if map_frame != ODOM_FRAME:  # a SLAM mapper's map: its map -> odom correction
-            map_to_odom = obs.best_pose().compose(Pose2D(odom.x, odom.y, odom.yaw).inverse())
-            transforms.insert(0, Transform(odom.stamp, map_frame, ODOM_FRAME,
-                                           *map_to_odom.as_tuple()))
+            transforms.insert(0, map_to_odom(odom.stamp, map_frame, obs.best_pose(),
+                                             Pose2D(odom.x, odom.y, odom.yaw)))
         bag.write(topics["tf"].name, t, m.tf(transforms))
         name = topics["odom"].name
         bag.write(name, t, m.odometry(name, odom.stamp, odom.frame_id, child,

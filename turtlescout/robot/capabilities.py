@@ -84,6 +84,13 @@ class Profiled(Protocol):
 
 
 @runtime_checkable
+class ClosesLoops(Protocol):
+    """A mapper with a pose graph: how many loop-closure edges it accepted."""
+
+    loop_closures: int
+
+
+@runtime_checkable
 class KeepsTrajectory(Protocol):
     """A mapper that keeps its best pose history: ``(n, 4)`` rows ``t, x, y, yaw`` (None
     when it keeps none after all: a user's mapper in its own process)."""

@@ -32,6 +32,7 @@ from multiprocessing.connection import Connection
 from pathlib import Path
 
 from turtlescout.errors import InputError
+from turtlescout.geometry import Pose2D
 from turtlescout.msgs import Observation, Twist
 from turtlescout.robot.controllers.base import ControllerInfo
 from turtlescout.robot.controllers.isolated import STDERR_FD
@@ -43,7 +44,13 @@ from turtlescout.ros.relay import (
     RelayGraph,
     stop_process_group,
 )
-from turtlescout.ros.topics import BASE_FOOTPRINT, TopicMap, robot_transforms
+from turtlescout.ros.topics import (
+    BASE_FOOTPRINT,
+    ODOM_FRAME,
+    TopicMap,
+    map_to_odom,
+    robot_transforms,
+)
 from turtlescout.ros.transport import HazardVector, RosGraph
 from turtlescout.rulebook import DEFAULT_CONTEST
 from turtlescout.sandbox import Limits, check_sandbox, limit_hit, spawn, stop
@@ -356,8 +363,13 @@ class RosNodeController:
         if base_frame != BASE_FOOTPRINT:  # the TurtleBot 4's odometry: of base_link
             odom = replace(odom, child_frame_id=base_frame)
         pub["odom"](odom)
-        pub["tf"](robot_transforms(odom.stamp, odom.x, odom.y, odom.yaw, self._robot,
-                                   base_frame))
+        transforms = robot_transforms(odom.stamp, odom.x, odom.y, odom.yaw, self._robot,
+                                      base_frame)
+        grid = obs.map
+        if grid is not None and grid.frame_id != ODOM_FRAME:  # a SLAM map: map -> odom
+            transforms.insert(0, map_to_odom(odom.stamp, grid.frame_id, obs.best_pose(),
+                                             Pose2D(odom.x, odom.y, odom.yaw)))
+        pub["tf"](transforms)
         if "bumper" in pub:
             for event in obs.bumpers.events:
                 pub["bumper"](event)

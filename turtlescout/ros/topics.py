@@ -9,6 +9,7 @@ from enum import StrEnum
 
 from turtlescout.descriptions import RobotDescription
 from turtlescout.errors import InputError
+from turtlescout.geometry import Pose2D
 
 
 class RosGeneration(StrEnum):
@@ -128,6 +129,14 @@ class Transform:
     y: float
     yaw: float
     z: float = 0.0
+
+
+def map_to_odom(stamp: float, map_frame: str, pose: Pose2D, odom_pose: Pose2D) -> Transform:
+    """``map -> odom`` as a SLAM node publishes it (slam_toolbox, slam_gmapping): the
+    transform that puts the odometry's pose of the base at the mapper's estimate ``pose``
+    (both of the base, in ``map_frame`` and ``odom``), ``pose ∘ odom_pose⁻¹``."""
+    t = pose.compose(odom_pose.inverse())
+    return Transform(stamp, map_frame, ODOM_FRAME, t.x, t.y, t.yaw)
 
 
 def robot_transforms(stamp: float, x: float, y: float, yaw: float,

@@ -245,6 +245,20 @@ class PoseGraph:
                 graph.add(factor)
         return index
 
+    def set_guess(self, k: int, guess: npt.ArrayLike) -> None:
+        """Replace node ``k``'s current estimate (until the next :meth:`optimize`).
+
+        Raises
+        ------
+        ValueError
+            If there is no node ``k`` or ``guess`` is not three finite numbers.
+        """
+        if not isinstance(k, int | np.integer) or not 0 <= k < self._size:
+            raise ValueError(f"node {k!r}: no such node (the graph has {self._size})")
+        pose = _checked_pose(guess, f"node {k}", "guess")
+        self._poses[k] = pose
+        self._values.update(int(k), gtsam.Pose2(*pose.tolist()))
+
     def add_edge(self, i: int, j: int, measurement: npt.ArrayLike, covariance: npt.ArrayLike,
                  kind: EdgeKind) -> Edge:
         """Add a measurement of node ``j``'s pose in node ``i``'s frame.

@@ -29,6 +29,7 @@ if TYPE_CHECKING:
 # (a RobotDescription). Imported only when chosen, as the controllers are.
 MAPPERS = {
     "odometry": "turtlescout.robot.mapping.occupancy:odometry_mapper",
+    "graph": "turtlescout.robot.mapping.graph_slam:make_graph",
     **{name: "turtlescout.robot.mapping.gmapping:make_gmapping" for name in
        ("gmapping", "gmapping-fast", "gmapping-plus", "gmapping-plus-fast")},
 }
