@@ -146,3 +146,59 @@ def test_replay_in_headless_chromium(report, tmp_path):
             assert errors == [] and requests == [url]
         finally:
             browser.close()
+
+
+def loop_pixels(page) -> int:
+    """Pixels of the loop-closure colour (#d81b60) on the replay canvas."""
+    return page.evaluate("""() => {
+        const c = document.getElementById('replay');
+        const d = c.getContext('2d').getImageData(0, 0, c.width, c.height).data;
+        let n = 0;
+        for (let i = 0; i < d.length; i += 4)
+            if (d[i] === 0xd8 && d[i + 1] === 0x1b && d[i + 2] === 0x60) n++;
+        return n;
+    }""")
+
+
+def test_loop_closures_are_a_layer_of_the_replay(tmp_path):
+    """A graph mapper's loop edges: drawn once closed, toggled, listed as events; a run
+    without any shows no such toggle."""
+    if not CHROMIUM.exists():
+        pytest.skip("no browser: Debian chromium is not installed at /usr/bin/chromium")
+    sync_api = pytest.importorskip("playwright.sync_api")
+    from factories import box, room
+    world = room(box(0.5, 0.8, 1.1, 1.4), box(-1.5, -1.0, -1.0, -0.2),
+                 box(1.2, -1.6, 1.8, -1.2))
+    result = play(world, "frontier", "graph", contest="mie443-2026", time_limit_s=90,
+                  out=tmp_path / "graph")
+    loops = page_data(tmp_path / "graph" / "report.html")["replay"]["loops"]
+    assert len(loops) == result.metrics["loop_closures"] >= 1
+    closed = loops[0][0]
+    with sync_api.sync_playwright() as p:
+        browser = p.chromium.launch(executable_path=str(CHROMIUM), args=ARGS)
+        try:
+            page = browser.new_page(viewport={"width": 1280, "height": 1000})
+            errors: list[str] = []
+            page.on("pageerror", lambda e: errors.append(str(e)))
+            page.goto((tmp_path / "graph" / "report.html").resolve().as_uri())
+            assert page.locator("#layer-loops-label").is_visible()
+
+            def seek(t: float) -> None:
+                page.locator("#timeline").evaluate(
+                    "(el, v) => { el.value = v; el.dispatchEvent(new Event('input')); }",
+                    str(t))
+            seek(max(closed - 1.0, 0.0))
+            assert loop_pixels(page) == 0  # not closed yet
+            seek(90)
+            assert loop_pixels(page) > 20
+            page.click("#layer-loops")
+            assert loop_pixels(page) == 0
+            assert "loop closed" in page.locator("#events").inner_text()
+            # A mapper with no graph: no loop toggle.
+            plain = play(world, "frontier", "odometry", time_limit_s=5, out=tmp_path / "plain")
+            assert plain.status == "completed"
+            page.goto((tmp_path / "plain" / "report.html").resolve().as_uri())
+            assert not page.locator("#layer-loops-label").is_visible()
+            assert errors == []
+        finally:
+            browser.close()

@@ -210,6 +210,9 @@ class RunRecord:
     final_map: OccupancyGrid | None = None
     mapper_profile: str | None = None  # the mapper's parameter profile, if it names one
     loop_closures: int | None = None  # a graph mapper's accepted loop closures
+    # ... and where they are: t, x0, y0, x1, y1 (map frame), for the report
+    loop_segments: list[tuple[float, float, float, float, float]] = field(
+        default_factory=list)
     bumps: list[Bump] = field(default_factory=list)  # as the referee counted them so far
     explorable: ExplorableArea | None = None  # the scorer's, from the run's start
     metrics: Metrics | dict[str, Any] = field(default_factory=dict)  # once finished: Metrics

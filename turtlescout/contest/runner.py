@@ -270,6 +270,11 @@ class Contest:
         rec.explored_at_s = _explored_at(self.controller, config.time_limit_s)
         if isinstance(self.mapper, ClosesLoops) and isinstance(self.mapper.loop_closures, int):
             rec.loop_closures = self.mapper.loop_closures
+            try:
+                rec.loop_segments = [(float(t), float(x0), float(y0), float(x1), float(y1))
+                                     for t, x0, y0, x1, y1 in self.mapper.loop_segments()]
+            except Exception:  # a user's mapper's picture must not lose the run
+                rec.loop_segments = []
         try:
             rec.best_trajectory = _best_trajectory(self.mapper, config.world.start)
         except Exception:

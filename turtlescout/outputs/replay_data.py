@@ -78,6 +78,7 @@ class ReplayData:
     segments: list[MapGeometry] = field(default_factory=list)
     updates: list[MapUpdate] = field(default_factory=list)
     events: list[dict] = field(default_factory=list)
+    loops: list[list[float]] = field(default_factory=list)  # t, x0, y0, x1, y1 (map)
 
     def to_dict(self) -> dict:
         """JSON-ready form: numbers rounded, bulk arrays base64 (little-endian)."""
@@ -99,6 +100,7 @@ class ReplayData:
             "scan": _b64(scan),
             "map": self._map_dict(),
             "events": self.events,
+            "loops": self.loops,
         }
 
     def _map_dict(self) -> dict:
@@ -240,6 +242,9 @@ class ReplayRecorder:
             if isinstance(t, float | int):
                 self._event(t, "coverage", f"coverage reached {level}%")
         self._event(record.sim_time_s, "end", f"run {record.status}")
+        d.loops = [[round(v, 3) for v in row] for row in record.loop_segments]
+        for row in record.loop_segments:
+            self._event(row[0], "loop", "loop closed")
         d.events.sort(key=lambda e: e["t"])
 
     def _event(self, t: float, kind: str, text: str, **extra) -> None:

@@ -85,9 +85,13 @@ class Profiled(Protocol):
 
 @runtime_checkable
 class ClosesLoops(Protocol):
-    """A mapper with a pose graph: how many loop-closure edges it accepted."""
+    """A mapper with a pose graph: how many loop-closure edges it accepted, and where
+    they are: rows ``t, x0, y0, x1, y1`` (the time the edge was added, and its two
+    nodes at their optimised poses, map frame)."""
 
     loop_closures: int
+
+    def loop_segments(self) -> list[tuple[float, float, float, float, float]]: ...
 
 
 @runtime_checkable

@@ -197,6 +197,17 @@ class GraphSlamMapper:
         """Loop-closure edges accepted so far."""
         return self.stats.loop_closures
 
+    def loop_segments(self) -> list[tuple[float, float, float, float, float]]:
+        """The loop-closure edges: ``t`` (when the later node was kept) and both nodes'
+        ``x, y`` at their optimised poses (map frame)."""
+        poses = self.graph.poses
+        rows = []
+        for e in self.graph.loop_edges():
+            t = self.scans[e.j].stamp if e.j < len(self.scans) else self._last_stamp
+            (x0, y0), (x1, y1) = poses[e.i, :2], poses[e.j, :2]
+            rows.append((float(t), float(x0), float(y0), float(x1), float(y1)))
+        return rows
+
     # -- keeping scans ------------------------------------------------------------------
     def _due(self, odom: Odometry, stamp: float) -> bool:
         p = self.params
