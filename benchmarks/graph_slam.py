@@ -5,9 +5,10 @@
                                      [--noise realistic] [--mappers graph,gmapping-plus-fast]
                                      [--inputs runs/graph-inputs] [--workers 2]
 
-1. Inputs: on every family arena, each contest's default run (``frontier`` and the
-   contest's robot, mapper and time limit) is played with ``--noise`` odometry and every
-   mapper call recorded (kept in ``--inputs``; a second run reuses them).
+1. Inputs: on every family arena, each contest's run (``frontier``, the contest's robot
+   and time limit, ``gmapping-plus-fast`` driving, so both mappers replay one kind of
+   trajectory) is played with ``--noise`` odometry and every mapper call recorded (kept
+   in ``--inputs``; a second run reuses them).
 2. Replay: each ``--mappers`` mapper gets the same calls offline, so mappers are compared
    on one trajectory without replaying physics. Printed per run: map accuracy, pose
    RMSE (the mapper's pose at every call against the truth), loop closures, the
@@ -46,6 +47,7 @@ from gmapping_replay import recorded_calls
 ACCURACY_MEDIAN = 0.98
 POSE_RMSE_MEDIAN_M = 0.05
 WORSE_BY = 0.01
+DRIVER = "gmapping-plus-fast"  # the mapper of the recorded runs
 
 
 class RecordingMapper:
@@ -72,7 +74,7 @@ def record(job: tuple[str, int, str, str, str]) -> str:
     family, seed, contest, noise, path = job
     profile = contest_profile(contest)
     world = generated_arena(seed, family).build()
-    rec = RecordingMapper(make_mapper(profile.mapper, seed, robot=profile.robot))
+    rec = RecordingMapper(make_mapper(DRIVER, seed, robot=profile.robot))
     result = play(world, "frontier", rec, contest=contest, odometry_noise=noise, seed=seed)
     scans = [c[0] for c in rec.calls if c[0] is not None]
     index = np.cumsum([c[0] is not None for c in rec.calls]) - 1

@@ -51,7 +51,7 @@ def test_the_grid_is_karto_s_max_combined_square_kernel():
     for j, i in cells:  # SmearPoint, one point at a time
         patch = want[i - half:i + half + 1, j - half:j + half + 1]
         np.maximum(patch, kernel, out=patch)
-    assert np.abs(grid.levels.astype(int) - want).max() <= 1  # float rounding only
+    assert np.array_equal(grid.levels, want)
     assert (grid.levels[cells[:, 1], cells[:, 0]] == OCCUPIED).all()
     assert grid.lookup(pts).min() == 1.0 and grid.lookup(np.array([[50.0, 50.0]]))[0] == 0
 

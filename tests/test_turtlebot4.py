@@ -95,7 +95,7 @@ def test_the_create_3_bumper_spans_its_five_zones():
 
 def test_the_2026_profile_is_the_turtlebot_4_for_480_s():
     profile = contest_profile("mie443-2026")
-    assert profile.robot is TURTLEBOT4
+    assert profile.robot is TURTLEBOT4 and profile.mapper == "graph"  # slam_toolbox's kind
     assert profile.rules.time_limit_s == 480.0 and profile.rules.control_rate_hz == 10.0
     assert set(ROBOTS) >= {"turtlebot2", "turtlebot4", "turtlebot4-a1"}
     assert TURTLEBOT4_A1.scan.rate_hz == 10.0 and LIDAR.rate_hz == 62.0
@@ -106,6 +106,7 @@ def test_a_2026_contest_plays_the_turtlebot_4():
     m = result.metrics
     assert result.status.value == "completed", result.error
     assert m["robot"] == "turtlebot4" and m["contest"] == "mie443-2026"
+    assert (m["mapper"], m["mapper_profile"]) == ("graph", "slam-toolbox")
     assert m["coverage"] > 0.3  # 30 s of a 360-degree lidar
     assert m["speed_violation_s"] == 0.0
 

@@ -62,7 +62,10 @@ MIE443_2026 = ContestProfile(
     # could not be confirmed from a course source: the 2021 rules are assumed.
     rules=ContestRules(max_speed=0.25, near_speed=0.1, near_clearance=0.3,
                        time_limit_s=480.0, control_rate_hz=10.0),
-    mapper="gmapping-plus-fast",
+    # The course's slam_toolbox, as a pose graph: on the 360° scan it maps as well as
+    # gmapping-plus-fast, with a third of its pose error, in less time
+    # (benchmarks/graph_slam.py; docs/mapping.md).
+    mapper="graph",
 )
 CONTESTS = {profile.name: profile for profile in (MIE443_2021, MIE443_2026)}
 DEFAULT_CONTEST = MIE443_2021

@@ -56,6 +56,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 from numpy.lib.stride_tricks import as_strided
 
@@ -197,9 +198,10 @@ class ResponseGrid:
         lo = pts.min(axis=0) - border
         cols, rows = np.ceil((pts.max(axis=0) + border - lo) / resolution).astype(int) + 1
         cells = np.floor((pts - lo) / resolution).astype(np.int64)
-        occupied = np.zeros((rows, cols), bool)
-        occupied[cells[:, 1], cells[:, 0]] = True
-        return cls(_smear(occupied, half, resolution, smear_deviation), lo, resolution)
+        flat = np.unique(cells[:, 1] * cols + cells[:, 0])
+        levels = np.zeros((rows, cols), np.uint8)
+        _stamp(levels, flat // cols, flat % cols, _kernel(half, resolution, smear_deviation))
+        return cls(levels, lo, resolution)
 
     @property
     def values(self) -> np.ndarray:
@@ -241,31 +243,26 @@ class ResponseGrid:
         return self._pooled[key]
 
 
-def _smear(occupied: np.ndarray, half: int, resolution: float,
-           smear_deviation: float) -> np.ndarray:
-    """Karto's smear of the ``occupied`` cells, in levels 0..100.
+def _kernel(half: int, resolution: float, smear_deviation: float) -> np.ndarray:
+    """Karto's smear kernel: ``round(100 exp(-d² / 2 sigma²))`` over ``(2 half + 1)²``
+    cells, ``d`` a cell's distance from the centre."""
+    r = np.arange(-half, half + 1) * resolution
+    d2 = r[:, None] ** 2 + r[None, :] ** 2
+    return np.rint(OCCUPIED * np.exp(-0.5 * d2 / smear_deviation**2)).astype(np.uint8)
 
-    Karto stamps the kernel ``100 exp(-(a² + b²) res² / 2 sigma²)``, ``|a|, |b| <= half``,
-    on every point's cell and keeps the maximum (``SmearPoint``). The kernel is the
-    product ``u(a) u(b)`` of two 1-D Gaussians, and a maximum of products with
-    non-negative factors separates::
 
-        max_{a,b} u(a) u(b) I(i - b, j - a) = max_b u(b) max_a u(a) I(i - b, j - a)
-
-    so two 1-D passes of ``2 half + 1`` shifts give the stamp's result.
-    """
-    u = np.exp(-0.5 * (np.arange(half + 1) * resolution / smear_deviation) ** 2)
-    out = occupied.astype(np.float32)
-    for axis in (1, 0):
-        src = out.copy()
-        for k in range(1, half + 1):
-            w = np.float32(u[k])
-            lead = [slice(None)] * 2
-            lag = [slice(None)] * 2
-            lead[axis], lag[axis] = slice(k, None), slice(None, -k)
-            np.maximum(out[tuple(lead)], w * src[tuple(lag)], out=out[tuple(lead)])
-            np.maximum(out[tuple(lag)], w * src[tuple(lead)], out=out[tuple(lag)])
-    return np.rint(OCCUPIED * out).astype(np.uint8)
+@numba.njit(cache=True)
+def _stamp(levels, rows, cols, kernel):  # pragma: no cover - compiled
+    """Max-combine ``kernel`` centred on each cell ``(rows[p], cols[p])`` into ``levels``
+    (Karto's ``SmearPoint``; the cells are at least the kernel's half inside)."""
+    h = kernel.shape[0] // 2
+    for p in range(rows.shape[0]):
+        i0, j0 = rows[p], cols[p]
+        for a in range(-h, h + 1):
+            for b in range(-h, h + 1):
+                v = kernel[a + h, b + h]
+                if v > levels[i0 + a, j0 + b]:
+                    levels[i0 + a, j0 + b] = v
 
 
 # -- scoring -------------------------------------------------------------------------

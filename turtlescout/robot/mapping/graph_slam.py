@@ -72,6 +72,9 @@ class GraphSlamParams:
     scan_buffer_size: int = 10
     link_scan_maximum_distance: float = 1.5
     link_match_minimum_response: float = 0.1
+    # Not slam_toolbox's: fewer points than this (after a narrow scan's overlap mask)
+    # are no match, and the odometry places the node.
+    link_match_minimum_points: int = 30
     scan_buffer_maximum_scan_distance: float = 10.0
     do_loop_closing: bool = True
     loop_search_maximum_distance: float = 3.0
@@ -83,6 +86,11 @@ class GraphSlamParams:
     # both loop matches. A corridor seen by a narrow scan matches anywhere along itself,
     # and Karto's coarse bound (3 m² along x or y) lets such a match close a wrong loop.
     loop_match_maximum_position_variance: float = 0.01
+    # Not slam_toolbox's: how far a loop may move the scan's node, ``m + per_m x`` the
+    # path since the chain's node. A narrow scan's chain drifts some 5 % of its path;
+    # a room's walls alias farther.
+    loop_match_maximum_correction_m: float = 0.3
+    loop_match_maximum_correction_per_m: float = 0.08
     # Not slam_toolbox's: the odometry edge's deviations, ``sigma + per_m d + per_rad |dθ|``
     # for a motion of ``d`` m and ``dθ`` rad between kept scans.
     odometry_sigma_m: float = 0.01
@@ -295,14 +303,17 @@ class GraphSlamMapper:
         poses = self.graph.poses
         dist = np.hypot(poses[:, 0] - prior.x, poses[:, 1] - prior.y)
         running = np.arange(n) >= n - p.scan_buffer_size
-        recent = np.flatnonzero((running & (dist <= p.scan_buffer_maximum_scan_distance))
-                                | (dist <= p.link_scan_maximum_distance)).tolist()
+        # ... and, as Karto links near chains, the older nodes nearest the prior
+        near = np.flatnonzero(~running & (dist <= p.link_scan_maximum_distance))
+        near = near[np.argsort(dist[near], kind="stable")[:p.scan_buffer_size]]
+        recent = sorted({*np.flatnonzero(running & (dist <= p.scan_buffer_maximum_scan_distance))
+                         .tolist(), *near.tolist()})
         if not recent or not len(points):
             return None
         if not self.robot.scan.all_around:
             points = points[self._seen_by(recent, points, prior)]
-            if not len(points):
-                return None
+        if not len(points) or len(points) < p.link_match_minimum_points:
+            return None
         grid = ResponseGrid.from_points(self._world_points(recent),
                                         p.matcher.search_resolution,
                                         p.matcher.smear_deviation,
@@ -411,6 +422,10 @@ class GraphSlamMapper:
                 continue
             nearest = int(chain[int(np.argmin(np.hypot(poses[chain, 0] - fine.pose[0],
                                                        poses[chain, 1] - fine.pose[1])))])
+            path = float(np.hypot(*np.diff(poses[nearest:j + 1, :2], axis=0).T).sum())
+            if (math.dist(fine.pose[:2], poses[j, :2]) > p.loop_match_maximum_correction_m
+                    + p.loop_match_maximum_correction_per_m * path):
+                continue
             anchor = Pose2D(*(float(v) for v in poses[nearest]))
             matched = Pose2D(*(float(v) for v in fine.pose))
             self._add_edge(nearest, j, anchor.relative(matched),
