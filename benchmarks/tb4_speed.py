@@ -25,7 +25,10 @@ import sys
 import tempfile
 from pathlib import Path
 
+from turtlescout.rulebook import contest_profile
+
 CONTESTS = {"turtlebot4": "mie443-2026", "turtlebot2": "mie443-2021"}
+CLI = "import sys; from turtlescout.cli import main; sys.exit(main(sys.argv[1:]))\n"
 # Parts of the profile reported per simulated second: (label, function-name matcher)
 PARTS = (
     ("ray casting (sim/scan.py scan)", ("sim/scan.py", "scan")),
@@ -34,6 +37,10 @@ PARTS = (
     ("mapper update (gmapping)", ("mapping/gmapping.py", "update")),
     ("  map integration", ("mapping/gmapping.py", "_integrate")),
     ("  scan matching", ("mapping/gmapping.py", "_match")),
+    ("mapper update (graph)", ("mapping/graph_slam.py", "update")),
+    ("  scan matching (link)", ("mapping/graph_slam.py", "_link_match")),
+    ("  loop closing", ("mapping/graph_slam.py", "_close_loops")),
+    ("  map rendering", ("mapping/graph_slam.py", "_publish")),
     ("controller (frontier step)", ("controllers/frontier.py", "step")),
     ("  planning (_plan)", ("controllers/frontier.py", "_plan")),
 )
@@ -42,11 +49,12 @@ PARTS = (
 def run(contest: str, out: Path, profile: Path | None = None) -> dict:
     """One default run of ``contest`` in a fresh process; its metrics."""
     args = ["run", "--quiet", "--out", str(out), "--contest", contest]
-    code = "import sys; from turtlescout.cli import main; sys.exit(main(sys.argv[1:]))"
     if profile is None:
-        cmd = [sys.executable, "-c", code, *args]
-    else:
-        cmd = [sys.executable, "-m", "cProfile", "-o", str(profile), "-c", code, *args]
+        cmd = [sys.executable, "-c", CLI, *args]
+    else:  # cProfile runs a script, not -c
+        script = out.parent / "turtlescout_cli.py"
+        script.write_text(CLI)
+        cmd = [sys.executable, "-m", "cProfile", "-o", str(profile), str(script), *args]
     subprocess.run(cmd, check=True, env=os.environ.copy())
     return json.loads((out / "metrics.json").read_text())
 
@@ -82,6 +90,12 @@ def main() -> None:
         tb4 = statistics.median(factors["turtlebot4"])
         tb2 = statistics.median(factors["turtlebot2"])
         print(f"turtlebot4 / turtlebot2 real-time factor: {tb4 / tb2:.2f}")
+        rays = {robot: contest_profile(c).robot.scan for robot, c in CONTESTS.items()}
+        per_s = {robot: spec.beams * spec.rate_hz for robot, spec in rays.items()}
+        print("rays cast per simulated second: " + ", ".join(
+            f"{robot} {spec.beams} x {spec.rate_hz:g} Hz = {per_s[robot]:,.0f}"
+            for robot, spec in rays.items())
+            + f" ({per_s['turtlebot4'] / per_s['turtlebot2']:.1f}x)")
         if args.no_profile:
             return
         prof = Path(tmp) / "tb4.prof"

@@ -7,28 +7,47 @@ The pipeline, per scan the robot keeps (moved ``minimum_travel_distance`` or tur
    frame (the sensor's mounting applied), thinned to about one per map cell.
 2. **Scan matching.** The odometry's motion since the last kept scan predicts the
    pose; a correlative matcher (:mod:`.correlative_matcher`, Olson's real-time CSM with
-   smearing and variance penalties) refines it against a local map of the last
-   ``scan_buffer_size`` kept scans within ``link_scan_maximum_distance``. The match is
-   a graph edge from the last node, with the matcher's covariance; a poor match
-   (response under ``link_match_minimum_response``) keeps the odometry's prediction and
-   a loose covariance.
-3. **Loop closure.** Older nodes within ``loop_search_maximum_distance`` that are not
-   part of the recent chain are grouped in chains of consecutive nodes; a chain of at
-   least ``loop_match_minimum_chain_size`` nodes is a candidate. The scan is matched
-   against the chain's local map with the wide loop search
-   (:meth:`MatcherParams.loop`), then refined with the fine one; both responses must
-   pass (``loop_match_minimum_response_coarse`` and ``_fine``). An accepted match is a
+   smearing and variance penalties) refines it against a local map: the running buffer
+   (the last ``scan_buffer_size`` kept scans within ``scan_buffer_maximum_scan_distance``)
+   and, as Karto links near chains, up to as many older nodes within
+   ``link_scan_maximum_distance``. The match places the node and is its ``link`` edge,
+   with the matcher's covariance. A poor match (response under
+   ``link_match_minimum_response``, or under ``link_match_minimum_points`` points) leaves
+   the node where the odometry puts it, tied by an ``odometry`` edge.
+3. **Loop closure.** Older nodes within ``loop_search_maximum_distance`` that the graph
+   does not already link to the new node (Karto's ``FindNearLinkedScans``) form chains
+   of consecutive nodes; a chain of ``loop_match_minimum_chain_size`` is a candidate. The
+   scan is matched against the chain with the wide loop search
+   (:meth:`MatcherParams.loop`), then with the fine one, unpenalised; both responses must
+   pass (``loop_match_minimum_response_coarse``, ``_fine``). An accepted match is a
    ``loop`` edge to the chain's nearest node, and the graph is optimised
-   (:mod:`.pose_graph`, GTSAM).
+   (:mod:`.pose_graph`: GTSAM, without robust kernels, as slam_toolbox runs Ceres
+   without a loss function).
 4. **The map.** Rendered from the optimised poses, as a log-odds grid
    (:class:`~.occupancy.LogOddsGrid`), at most once per ``map_update_interval``:
-   scans are added as they come, and the whole map is redrawn after an optimisation.
+   scans are added as they come, and the whole map is redrawn after an optimisation
+   that moved a node.
 
 ``pose()`` is the newest node's optimised pose composed with the odometry's motion
-since, so ``map -> odom`` is what slam_toolbox publishes: ``pose ∘ odom⁻¹``.
+since, so the bridge's ``map -> odom`` (``pose ∘ odom⁻¹``,
+:func:`turtlescout.ros.topics.map_to_odom`) is what slam_toolbox publishes.
 
 The profile ``slam-toolbox`` has the parameters of the TurtleBot 4's
-``turtlebot4_navigation`` ``slam.yaml`` (the 2026 course's).
+``turtlebot4_navigation`` ``slam.yaml`` (the 2026 course's), with these departures,
+each measured (``benchmarks/graph_slam.py``, docs/mapping.md):
+
+* the matcher's smear is 0.05 m, not 0.1 (on the 360° scan: pose RMSE 0.005-0.018 m
+  against 0.007-0.070 m);
+* loop matches must be tight along every direction
+  (``loop_match_maximum_position_variance``) and may move their node at most
+  ``loop_match_maximum_correction_m`` plus ``_per_m`` of the path since the chain
+  (parallel corridors look alike to the lidar too);
+* for a narrow scan (the Kinect's 60°), a match uses only the points its local map
+  could have seen (:meth:`GraphSlamMapper._seen_by`), and a loop is matched with the
+  running buffer's view, not one scan's (:meth:`GraphSlamMapper._recent_view`).
+
+On the 60° scan the mapper stays behind ``gmapping-plus-fast``: one view of a wall or a
+corridor fits many places, so matches slide and loops alias (docs/mapping.md).
 """
 
 from __future__ import annotations
@@ -87,10 +106,12 @@ class GraphSlamParams:
     # and Karto's coarse bound (3 m² along x or y) lets such a match close a wrong loop.
     loop_match_maximum_position_variance: float = 0.01
     # Not slam_toolbox's: how far a loop may move the scan's node, ``m + per_m x`` the
-    # path since the chain's node. A narrow scan's chain drifts some 5 % of its path;
-    # a room's walls alias farther.
+    # path since the chain's node (``narrow_per_m`` for a scan that is not all around).
+    # A 360° scan's chains drift under 0.1 % of their path, a 60° scan's some 5 %;
+    # parallel corridors and a room's walls alias by 1-5 m.
     loop_match_maximum_correction_m: float = 0.3
-    loop_match_maximum_correction_per_m: float = 0.08
+    loop_match_maximum_correction_per_m: float = 0.02
+    loop_match_maximum_correction_narrow_per_m: float = 0.08
     # Not slam_toolbox's: the odometry edge's deviations, ``sigma + per_m d + per_rad |dθ|``
     # for a motion of ``d`` m and ``dθ`` rad between kept scans.
     odometry_sigma_m: float = 0.01
@@ -185,13 +206,6 @@ class GraphSlamMapper:
         x, y, yaw = self.graph.poses[-1]
         moved = self._node_odom.relative(_odom_pose(self._odom))
         return Pose2D(float(x), float(y), float(yaw)).compose(moved)
-
-    def map_to_odom(self) -> Pose2D | None:
-        """The transform slam_toolbox publishes as ``map -> odom``."""
-        pose = self.pose()
-        if pose is None or self._odom is None:
-            return None
-        return pose.compose(_odom_pose(self._odom).inverse())
 
     def trajectory(self) -> np.ndarray:
         """``(n, 4)`` rows ``t, x, y, yaw`` of the nodes' optimised poses."""
@@ -423,8 +437,10 @@ class GraphSlamMapper:
             nearest = int(chain[int(np.argmin(np.hypot(poses[chain, 0] - fine.pose[0],
                                                        poses[chain, 1] - fine.pose[1])))])
             path = float(np.hypot(*np.diff(poses[nearest:j + 1, :2], axis=0).T).sum())
-            if (math.dist(fine.pose[:2], poses[j, :2]) > p.loop_match_maximum_correction_m
-                    + p.loop_match_maximum_correction_per_m * path):
+            per_m = (p.loop_match_maximum_correction_per_m if self.robot.scan.all_around
+                     else p.loop_match_maximum_correction_narrow_per_m)
+            if math.dist(fine.pose[:2], poses[j, :2]) > (p.loop_match_maximum_correction_m
+                                                        + per_m * path):
                 continue
             anchor = Pose2D(*(float(v) for v in poses[nearest]))
             matched = Pose2D(*(float(v) for v in fine.pose))
