@@ -85,8 +85,16 @@ def test_a_tb4_node_gets_tf_from_odom_to_the_lidar_as_odom_has_it(ros_env, brick
     assert len(tfs) > 100, done.stderr[-3000:]  # 10 Hz, ~20 s (the first may be missed)
     base, lidar = TURTLEBOT4.base, TURTLEBOT4.scan
     half = lidar.offset_yaw / 2
-    matched = 0
-    for odom_to_base, base_to_lidar in tfs:  # two transforms a message: the whole tree
+    matched = corrected = 0
+    for tree in tfs:  # the whole tree a message: the mapper's map -> odom once it maps
+        if len(tree) == 3:
+            map_to_odom = tree.pop(0)
+            assert (map_to_odom["parent"], map_to_odom["child"]) == ("map", "odom")
+            assert map_to_odom["stamp"] == tree[0]["stamp"]
+            # slam_toolbox's correction of the odometry: small on a 20 s drive
+            assert math.hypot(*map_to_odom["translation"][:2]) < 0.2
+            corrected += 1
+        odom_to_base, base_to_lidar = tree
         assert (odom_to_base["parent"], odom_to_base["child"]) == ("odom", "base_link")
         assert (base_to_lidar["parent"], base_to_lidar["child"]) == ("base_link",
                                                                      "rplidar_link")
@@ -106,6 +114,7 @@ def test_a_tb4_node_gets_tf_from_odom_to_the_lidar_as_odom_has_it(ros_env, brick
             assert odom_to_base["translation"][2] == pytest.approx(base.base_link_z)
             assert odom_to_base["rotation"] == pytest.approx(pose["orientation"], abs=1e-12)
     assert matched >= 0.9 * len(tfs)
+    assert corrected >= 0.9 * len(tfs)  # the 2026 mapper, graph, maps from the first scan
     assert max(p["position"][0] for p in poses.values()) > 0.5  # it drove: not all zeros
 
 
