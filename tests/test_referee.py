@@ -123,3 +123,18 @@ def test_runner_stops_the_robot_at_the_time_limit():
     # Commanded to zero at the limit, it brakes within a few centimetres.
     assert 0.0 < m["moved_after_limit_m"] < 0.05
     assert math.isfinite(m["max_speed_mps"])
+
+
+def test_a_start_from_rest_is_judged_over_a_whole_window():
+    """The first samples of a run: the robot stood still before them, so their speed is
+    a 0.25 s mean too. A 0.1 m/s start near a wall whose first 50 ms overshoot to
+    0.11 m/s (a wheel servo's step response) is no violation; driving on too fast is."""
+    y_near = -2.925 + 0.178 + 0.1
+    ref = Referee(room(), RULES, TURTLEBOT2)
+    ref.observe([TruthState(DT, -2.0 + 0.0055, y_near, 0.0, 0.111, 0.0, ())])
+    drive(ref, DT, 2.0, -2.0 + 0.0055, y_near, 0.1)
+    s = ref.summary()
+    assert s["speed_violation_s"] == 0.0 and s["max_speed_mps"] < 0.105
+    late = Referee(room(), RULES, TURTLEBOT2)
+    drive(late, 0.0, 2.0, -2.0, y_near, 0.13)
+    assert late.summary()["speed_violation_near_s"] == pytest.approx(2.0, abs=0.3)

@@ -106,7 +106,10 @@ class Referee:
     def smoothed_speed(self, v: np.ndarray | None = None, window: int | None = None
                        ) -> np.ndarray:
         """Forward speed averaged over the trailing :data:`SPEED_SMOOTHING_S` window (all samples,
-        or the speeds ``v`` with a ``window`` in samples)."""
+        or the speeds ``v`` with a ``window`` in samples). Before the first sample the
+        robot stood still at its start, so a window reaching back past it counts zeros
+        there: a start's first 50 ms are a 0.25 s mean too, not a single sample (whose
+        step response, 0.11 m/s for a 0.1 m/s command, is no speeding)."""
         if v is None:
             v = np.asarray(self._v)
         if len(v) == 0:
@@ -116,14 +119,15 @@ class Referee:
         csum = np.concatenate([[0.0], np.cumsum(v)])
         idx = np.arange(1, len(v) + 1)
         lo = np.maximum(0, idx - window)
-        mean: np.ndarray = (csum[idx] - csum[lo]) / (idx - lo)
+        mean: np.ndarray = (csum[idx] - csum[lo]) / window
         return mean
 
     def pose_speed(self, t: np.ndarray | None = None, x: np.ndarray | None = None,
                    y: np.ndarray | None = None, window: int | None = None) -> np.ndarray:
         """Speed from the true pose alone: the distance from the pose one :data:`SPEED_SMOOTHING_S`
-        window earlier (the first pose, early on), over the time between. That is the
-        mean velocity over the window, as :meth:`smoothed_speed` is of ``qvel``."""
+        window earlier, over the time between. That is the mean velocity over the
+        window, as :meth:`smoothed_speed` is of ``qvel``; early on, the distance from
+        the first pose over a whole window (the robot stood still before it)."""
         if t is None:
             t, x, y = np.asarray(self._t), np.asarray(self._x), np.asarray(self._y)
         elif x is None or y is None:
@@ -134,7 +138,7 @@ class Referee:
         if window is None:
             window = self._window(t)
         lo = np.maximum(0, np.arange(n) - window)
-        span = t - t[lo]
+        span = np.where(np.arange(n) < window, SPEED_SMOOTHING_S, t - t[lo])
         dist = np.hypot(x - x[lo], y - y[lo])
         speed: np.ndarray = np.divide(dist, span, out=np.zeros(n), where=span > 0)
         return speed
