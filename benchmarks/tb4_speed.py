@@ -92,7 +92,8 @@ def main() -> None:
         print(f"turtlebot4 / turtlebot2 real-time factor: {tb4 / tb2:.2f}")
         rays = {robot: contest_profile(c).robot.scan for robot, c in CONTESTS.items()}
         per_s = {robot: spec.beams * spec.rate_hz for robot, spec in rays.items()}
-        print("rays cast per simulated second: " + ", ".join(
+        print("rays per simulated second at each scan's rate (the simulator casts one scan "
+              "per control step): " + ", ".join(
             f"{robot} {spec.beams} x {spec.rate_hz:g} Hz = {per_s[robot]:,.0f}"
             for robot, spec in rays.items())
             + f" ({per_s['turtlebot4'] / per_s['turtlebot2']:.1f}x)")
