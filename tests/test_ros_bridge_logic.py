@@ -337,6 +337,13 @@ def test_a_slam_map_comes_with_the_mappers_map_to_odom():
                                 replace(grid, frame_id="odom"), estimate))
     first = dict(graph.published)["/tf"][0]
     assert (first.parent, first.child) == ("odom", "base_link")
+    # --no-map: the node's own SLAM sends map -> odom, so turtlescout does not.
+    quiet = MemoryGraph()
+    own_slam = RosNodeController(quiet, topics_for(TURTLEBOT4, "2"),
+                                 announce=lambda line: None, publish_map=False)
+    own_slam.reset(tb4_info())
+    own_slam.step(Observation(0.0, tb4_scan(0.0), BumperStates(), odom, grid, estimate))
+    assert [t.parent for t in dict(quiet.published)["/tf"]] == ["odom", "base_link"]
 
 
 def test_tb4_drive_reads_hazards_and_publishes_twist_stamped():

@@ -366,7 +366,9 @@ class RosNodeController:
         transforms = robot_transforms(odom.stamp, odom.x, odom.y, odom.yaw, self._robot,
                                       base_frame)
         grid = obs.map
-        if grid is not None and grid.frame_id != ODOM_FRAME:  # a SLAM map: map -> odom
+        # A SLAM map comes with its map -> odom, as its node sends it; with --no-map the
+        # node's own SLAM (slam_gmapping, slam_toolbox) sends that transform.
+        if self.publish_map and grid is not None and grid.frame_id != ODOM_FRAME:
             transforms.insert(0, map_to_odom(odom.stamp, grid.frame_id, obs.best_pose(),
                                              Pose2D(odom.x, odom.y, odom.yaw)))
         pub["tf"](transforms)
