@@ -112,8 +112,8 @@ class GraphSlamParams:
     loop_match_maximum_correction_m: float = 0.3
     loop_match_maximum_correction_per_m: float = 0.02
     loop_match_maximum_correction_narrow_per_m: float = 0.08
-    # Not slam_toolbox's: the odometry edge's deviations, ``sigma + per_m d + per_rad |dθ|``
-    # for a motion of ``d`` m and ``dθ`` rad between kept scans.
+    # Not slam_toolbox's: the deviations of the odometry edge that ties a node without a
+    # match, ``sigma + per_m d + per_rad |dθ|`` for a motion of ``d`` m and ``dθ`` rad.
     odometry_sigma_m: float = 0.01
     odometry_sigma_m_per_m: float = 0.05
     odometry_sigma_rad: float = 0.002
