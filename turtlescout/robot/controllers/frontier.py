@@ -95,6 +95,12 @@ NO_UNKNOWN_CLEARANCE = -1.0  # m: below any distance, so views may lie next to u
 # cells (the optimistic plan takes them for free)
 
 
+# A 360-degree scan's map is whole round the robot at every scan, so a plan keeps longer:
+# replanning every 2 s rather than 1 s left the 2026 families' coverage, T95 and safety
+# where they were (benchmarks/families.py) and takes a quarter off the run's cost.
+ALL_AROUND_REPLAN_PERIOD_S = 2.0
+
+
 @dataclass(frozen=True, kw_only=True)
 class FrontierParams:
     """Tunables of the frontier explorer (times in s, distances in m, speeds in m/s).
@@ -165,6 +171,8 @@ class FrontierParams:
         for them (:meth:`CostmapParams.for_robot`, :meth:`ViewpointParams.for_robot`)."""
         radius = robot.base.radius
         return cls(
+            replan_period_s=(ALL_AROUND_REPLAN_PERIOD_S if robot.scan.all_around
+                             else cls.replan_period_s),
             speed=rules.max_speed,
             swept_half_width=radius + SWEPT_MARGIN_M,
             swept_length=radius + SWEPT_REACH_M,
