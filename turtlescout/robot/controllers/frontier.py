@@ -97,7 +97,7 @@ NO_UNKNOWN_CLEARANCE = -1.0  # m: below any distance, so views may lie next to u
 
 # A 360-degree scan's map is whole round the robot at every scan, so a plan keeps longer:
 # replanning every 2 s rather than 1 s left the 2026 families' coverage, T95 and safety
-# where they were (benchmarks/families.py) and takes a quarter off the run's cost.
+# where they were (benchmarks/families.py) and takes a fifth off the run's wall time.
 ALL_AROUND_REPLAN_PERIOD_S = 2.0
 
 
