@@ -40,6 +40,7 @@ from turtlescout.descriptions import TURTLEBOT2
 from turtlescout.msgs import BumperStates, LaserScan, OccupancyGrid, Odometry
 from turtlescout.robot.mapping.base import DEFAULT_MAPPER, make_mapper
 from turtlescout.robot.mapping.gmapping import FAITHFUL, PLUS, GMappingMapper, with_options
+from turtlescout.rulebook import DEFAULT_CONTEST, contest_profile
 from turtlescout.world.files import load_world, save_world
 from turtlescout.world.model import World
 
@@ -116,12 +117,15 @@ class RecordingMapper:
         return self.inner.trajectory(particle)
 
 
-def record_inputs(world: World, noise: str, path: Path, time_limit_s: float = 900.0,
-                  controller: str = "frontier", mapper: str = DEFAULT_MAPPER) -> dict:
-    """Play a contest with the current code and save its mapper inputs to ``path``
-    (the fields of ``gmapping_replay_record.py``); returns its metrics."""
-    rec = RecordingMapper(make_mapper(mapper, robot=TURTLEBOT2))
-    result = play(world, controller, rec, odometry_noise=noise, time_limit_s=time_limit_s)
+def record_inputs(world: World, noise: str, path: Path, time_limit_s: float | None = 900.0,
+                  controller: str = "frontier", mapper: str = DEFAULT_MAPPER,
+                  contest: str = DEFAULT_CONTEST.name, seed: int = 0) -> dict:
+    """Play a contest of ``contest`` (its robot; ``time_limit_s`` None: its time limit)
+    with the current code and save its mapper inputs to ``path`` (the fields of
+    ``gmapping_replay_record.py``, and ``contest``); returns its metrics."""
+    rec = RecordingMapper(make_mapper(mapper, seed, robot=contest_profile(contest).robot))
+    result = play(world, controller, rec, contest=contest, odometry_noise=noise,
+                  time_limit_s=time_limit_s, seed=seed)
     scans = [c[0] for c in rec.calls if c[0] is not None]
     first = scans[0]
     index = np.cumsum([c[0] is not None for c in rec.calls]) - 1
@@ -144,6 +148,7 @@ def record_inputs(world: World, noise: str, path: Path, time_limit_s: float = 90
         range_max=first.range_max, true_pose=traj, world_yaml=world_yaml,
         metrics_json=json.dumps(result.metrics), map_data=final.data,
         map_origin=(final.origin_x, final.origin_y), map_resolution=final.resolution,
+        contest=contest,
     )
     return result.metrics
 

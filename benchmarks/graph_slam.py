@@ -19,7 +19,6 @@
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import re
 import statistics
@@ -32,17 +31,16 @@ from pathlib import Path
 
 import numpy as np
 
-from turtlescout import play
 from turtlescout.bench.jobs import generated_arena, parse_seed_range
 from turtlescout.contest.scoring import Scorer
 from turtlescout.robot.capabilities import ClosesLoops
 from turtlescout.robot.mapping.base import make_mapper
 from turtlescout.rulebook import contest_profile
 from turtlescout.world.families import FAMILIES
-from turtlescout.world.files import load_world, save_world
+from turtlescout.world.files import load_world
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from gmapping_replay import recorded_calls
+from gmapping_replay import record_inputs, recorded_calls
 
 ACCURACY_MEDIAN = 0.98
 POSE_RMSE_MEDIAN_M = 0.05
@@ -50,53 +48,11 @@ WORSE_BY = 0.01
 DRIVER = "gmapping-plus-fast"  # the mapper of the recorded runs
 
 
-class RecordingMapper:
-    """A mapper that records every ``update`` call before passing it on."""
-
-    def __init__(self, inner):
-        self.inner = inner
-        self.name, self.profile = inner.name, getattr(inner, "profile", None)
-        self.calls: list[tuple] = []
-
-    def update(self, scan, odom, bumpers):
-        self.calls.append((scan, odom, (bumpers.left, bumpers.center, bumpers.right)))
-        self.inner.update(scan, odom, bumpers)
-
-    def grid(self):
-        return self.inner.grid()
-
-    def pose(self):
-        return self.inner.pose()
-
-
 def record(job: tuple[str, int, str, str, str]) -> str:
-    """Play one default run and save its mapper calls; the file's path."""
+    """Play one run (``DRIVER`` mapping) and save its mapper calls; the file's path."""
     family, seed, contest, noise, path = job
-    profile = contest_profile(contest)
-    world = generated_arena(seed, family).build()
-    rec = RecordingMapper(make_mapper(DRIVER, seed, robot=profile.robot))
-    result = play(world, "frontier", rec, contest=contest, odometry_noise=noise, seed=seed)
-    scans = [c[0] for c in rec.calls if c[0] is not None]
-    index = np.cumsum([c[0] is not None for c in rec.calls]) - 1
-    index[[c[0] is None for c in rec.calls]] = -1
-    first = scans[0]
-    with tempfile.TemporaryDirectory() as tmp:
-        save_world(world, Path(tmp) / "world.yaml")
-        world_yaml = (Path(tmp) / "world.yaml").read_text()
-    np.savez_compressed(
-        path,
-        odom=np.array([(o.stamp, o.x, o.y, o.yaw, o.linear_x, o.angular_z,
-                        np.nan if o.yaw_variance is None else o.yaw_variance)
-                       for _, o, _ in rec.calls]),
-        bumpers=np.array([b for _, _, b in rec.calls], dtype=bool), scan_index=index,
-        scan_stamp=np.array([sc.stamp for sc in scans]),
-        ranges=np.array([sc.ranges for sc in scans], dtype=np.float32),
-        angle_min=first.angle_min, angle_max=first.angle_max,
-        angle_increment=first.angle_increment, range_min=first.range_min,
-        range_max=first.range_max,
-        true_pose=np.array([(r.t, r.true_x, r.true_y, r.true_yaw)
-                            for r in result.record.trajectory]),
-        world_yaml=world_yaml, contest=contest, metrics_json=json.dumps(result.metrics))
+    record_inputs(generated_arena(seed, family).build(), noise, Path(path),
+                  time_limit_s=None, mapper=DRIVER, contest=contest, seed=seed)
     return path
 
 
