@@ -115,16 +115,9 @@ def test_replay_in_headless_chromium(report, tmp_path):
 
             # The map grows: more free cells at a later time.
             def canvas_at(t: float) -> tuple[str, int]:
-                page.locator("#timeline").evaluate(
-                    "(el, v) => { el.value = v; el.dispatchEvent(new Event('input')); }", str(t))
-                return page.evaluate("""() => {
-                    const c = document.getElementById('replay');
-                    const d = c.getContext('2d').getImageData(0, 0, c.width, c.height).data;
-                    let free = 0;
-                    for (let i = 0; i < d.length; i += 4)
-                        if (d[i] === 0xf5 && d[i + 1] === 0xf5 && d[i + 2] === 0xf0) free++;
-                    return [c.toDataURL(), free];
-                }""")
+                seek(page, t)
+                url = page.evaluate("() => document.getElementById('replay').toDataURL()")
+                return url, pixels_of(page, (0xf5, 0xf5, 0xf0))
             early, late = canvas_at(1.0), canvas_at(TIME_LIMIT - 2)
             assert early[0] != late[0]
             assert late[1] > early[1] > 0
@@ -148,16 +141,27 @@ def test_replay_in_headless_chromium(report, tmp_path):
             browser.close()
 
 
-def loop_pixels(page) -> int:
-    """Pixels of the loop-closure colour (#d81b60) on the replay canvas."""
-    return page.evaluate("""() => {
+def seek(page, t: float) -> None:
+    """Move the replay's timeline to ``t`` seconds, as a user's drag does."""
+    page.locator("#timeline").evaluate(
+        "(el, v) => { el.value = v; el.dispatchEvent(new Event('input')); }", str(t))
+
+
+def pixels_of(page, rgb: tuple[int, int, int]) -> int:
+    """Pixels of colour ``rgb`` on the replay canvas."""
+    return page.evaluate("""([r, g, b]) => {
         const c = document.getElementById('replay');
         const d = c.getContext('2d').getImageData(0, 0, c.width, c.height).data;
         let n = 0;
         for (let i = 0; i < d.length; i += 4)
-            if (d[i] === 0xd8 && d[i + 1] === 0x1b && d[i + 2] === 0x60) n++;
+            if (d[i] === r && d[i + 1] === g && d[i + 2] === b) n++;
         return n;
-    }""")
+    }""", list(rgb))
+
+
+def loop_pixels(page) -> int:
+    """Pixels of the loop-closure colour (#d81b60) on the replay canvas."""
+    return pixels_of(page, (0xd8, 0x1b, 0x60))
 
 
 def test_loop_closures_are_a_layer_of_the_replay(tmp_path):
@@ -183,13 +187,9 @@ def test_loop_closures_are_a_layer_of_the_replay(tmp_path):
             page.goto((tmp_path / "graph" / "report.html").resolve().as_uri())
             assert page.locator("#layer-loops-label").is_visible()
 
-            def seek(t: float) -> None:
-                page.locator("#timeline").evaluate(
-                    "(el, v) => { el.value = v; el.dispatchEvent(new Event('input')); }",
-                    str(t))
-            seek(max(closed - 1.0, 0.0))
+            seek(page, max(closed - 1.0, 0.0))
             assert loop_pixels(page) == 0  # not closed yet
-            seek(90)
+            seek(page, 90)
             assert loop_pixels(page) > 20
             page.click("#layer-loops")
             assert loop_pixels(page) == 0
