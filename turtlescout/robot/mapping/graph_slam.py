@@ -69,7 +69,7 @@ from turtlescout.robot.mapping.correlative_matcher import (
     ResponseGrid,
     match_scan,
 )
-from turtlescout.robot.mapping.occupancy import LogOddsGrid
+from turtlescout.robot.mapping.occupancy import LogOddsGrid, beam_stride, sensor_pose
 from turtlescout.robot.mapping.pose_graph import EdgeKind, PoseGraph
 
 # A redraw of the whole map follows an optimisation that moved a node this far.
@@ -461,23 +461,15 @@ class GraphSlamMapper:
             self._redraw = False
             self.stats.redraws += 1
         poses = self.graph.poses
-        spec = self.robot.scan
         for k in range(self._drawn, len(self.scans)):
             x, y, yaw = (float(v) for v in poses[k])
-            sx = x + spec.offset_x * math.cos(yaw)
-            sy = y + spec.offset_x * math.sin(yaw)
             scan = self.scans[k].scan
-            self.map.integrate(sx, sy, yaw + spec.offset_yaw, scan, _stride(scan, self.map))
+            self.map.integrate(*sensor_pose(x, y, yaw, self.robot.scan), scan,
+                               beam_stride(self.map.resolution, scan))
         self._drawn = len(self.scans)
         self._stamp = stamp
         self._published = stamp
         self._grid = self.map.to_message(stamp, "map")
-
-
-def _stride(scan: LaserScan, grid: LogOddsGrid) -> int:
-    """Trace every k-th beam for free space, neighbours at most a cell apart at full range."""
-    spacing = scan.range_max * scan.angle_increment
-    return max(1, int(grid.resolution / spacing)) if spacing > 0 else 1
 
 
 def _odom_pose(odom: Odometry) -> Pose2D:
