@@ -53,7 +53,6 @@ corridor fits many places, so matches slide and loops alias (docs/mapping.md).
 from __future__ import annotations
 
 import math
-import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field, replace
 
@@ -137,9 +136,7 @@ class GraphStats:
     poor_matches: int = 0
     loop_closures: int = 0
     loop_candidates: int = 0
-    optimizations: int = 0
     redraws: int = 0
-    update_time_s: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -186,9 +183,7 @@ class GraphSlamMapper:
     def update(self, scan: LaserScan | None, odom: Odometry, bumpers: BumperStates) -> None:
         self._odom = odom
         if scan is not None and self._due(odom, scan.stamp):
-            started = time.perf_counter()
             self._process(scan, odom)
-            self.stats.update_time_s += time.perf_counter() - started
         stamp = scan.stamp if scan is not None else odom.stamp
         if stamp - self._published >= self.params.map_update_interval:
             self._publish(stamp)
@@ -448,7 +443,6 @@ class GraphSlamMapper:
                            _in_frame(fine.covariance, matched.yaw), "loop")
             self.stats.loop_closures += 1
             after = self.graph.optimize()
-            self.stats.optimizations += 1
             if np.max(np.hypot(*(after[:, :2] - poses[:, :2]).T)) > REDRAW_SHIFT_M:
                 self._redraw = True
             return  # one loop per kept scan: the next scan finds the rest
