@@ -15,6 +15,7 @@ from __future__ import annotations
 import math
 from functools import lru_cache
 
+import numba
 import numpy as np
 
 from turtlescout.msgs import OccupancyGrid
@@ -33,22 +34,18 @@ def _ray_table(n_rays: int, step: float, max_range: float, res: float):
 @lru_cache(maxsize=8)
 def _ray_plan(n_rays: int, step: float, max_range: float, res: float, stride: int,
               min_range: float):
-    """Per-call invariants of ``ray_gains`` for a padded grid row length ``stride``.
-
-    Returns the flat offsets of every ray sample plus a trailing sentinel (n_rays, S+1),
-    the area of each sample (S+1,), and ``before[f]``: samples strictly before f.
-    """
+    """Per-call invariants of ``ray_gains`` for a padded grid row length ``stride``:
+    the flat offsets of every ray sample plus a trailing sentinel (n_rays, S+1), and the
+    area of each sample (S+1,)."""
     dr, dc, r = _ray_table(n_rays, step, max_range, res)
     offsets = np.concatenate([dr * stride + dc, np.full((n_rays, 1), -1)], axis=1)
     area = np.append(r * step * (2 * math.pi / n_rays) * (r >= min_range), 0.0)
-    n = len(r) + 1
-    before = np.arange(n)[None, :] < np.arange(n + 1)[:, None]
-    for a in (offsets, area, before):
+    for a in (offsets, area):
         a.flags.writeable = False
-    return offsets, area, before
+    return offsets, area
 
 
-_CHUNK = 8  # positions per batch: keeps the (chunk, n_rays, S+1) temporaries in cache
+_CHUNK = 8  # positions per matmul
 
 
 def ray_gains(
@@ -73,7 +70,7 @@ def ray_gains(
     data = grid.data
     h, w = data.shape
     stride = w + 2 * pad
-    offsets, area, before = _ray_plan(n_rays, step, max_range, res, stride, min_range)
+    offsets, area = _ray_plan(n_rays, step, max_range, res, stride, min_range)
     # One padded lookup table, bit 0: blocks, bit 1: counts. Beyond the grid everything
     # blocks and nothing counts.
     code = np.ones((h + 2 * pad, w + 2 * pad), dtype=np.uint8)
@@ -107,16 +104,29 @@ def ray_gains(
     base = row * stride + col
     table = code.ravel()
     out = np.empty((len(base), n_rays))
+    seen = np.empty((_CHUNK, *offsets.shape))
     for s in range(0, len(base), _CHUNK):
-        # Each ray ends in a sentinel sample at flat index 0, a padding cell that blocks.
-        flat = base[s:s + _CHUNK, None, None] + offsets[None, :, :]
-        flat[:, :, -1] = 0
-        c = table[flat]
-        first = (c & 1).view(bool).argmax(axis=2)  # the first blocked sample of each ray
-        seen = np.take(before, first, axis=0)
-        seen &= (c >> 1).view(bool)
-        out[s:s + _CHUNK] = seen @ area
+        # The sum over samples is numpy's matmul, in chunks as before, so that the gains
+        # stay bit for bit what they were (the viewpoints' ties hang on them).
+        k = len(base[s:s + _CHUNK])
+        _mark_seen(table, base[s:s + k], offsets, seen[:k])
+        out[s:s + k] = seen[:k] @ area
     return out
+
+
+@numba.njit(cache=True)
+def _mark_seen(table, base, offsets, seen):  # pragma: no cover - compiled
+    """``seen[k, ray, f] = 1`` where sample ``f`` of ``ray`` from cell ``base[k]`` lies
+    before the ray's first blocking sample (bit 0 of ``table``) and counts (bit 1), else
+    0. The last sample of every ray is a sentinel, never seen."""
+    for k in range(base.shape[0]):
+        for ray in range(offsets.shape[0]):
+            blocked = False
+            for f in range(offsets.shape[1] - 1):
+                c = 1 if blocked else table[base[k] + offsets[ray, f]]
+                blocked = (c & 1) != 0
+                seen[k, ray, f] = 1.0 if (c & 3) == 2 else 0.0
+            seen[k, ray, offsets.shape[1] - 1] = 0.0
 
 
 def fov_gains(gains: np.ndarray, fov: float) -> np.ndarray:
