@@ -69,22 +69,9 @@ def ray_gains(
     pad = int(math.ceil(max_range / res)) + 1
     data = grid.data
     h, w = data.shape
-    stride = w + 2 * pad
-    offsets, area = _ray_plan(n_rays, step, max_range, res, stride, min_range)
-    # One padded lookup table, bit 0: blocks, bit 1: counts. Beyond the grid everything
-    # blocks and nothing counts.
-    code = np.ones((h + 2 * pad, w + 2 * pad), dtype=np.uint8)
-    inner = code[pad:-pad, pad:-pad]
-    # Occupied cells dilated by one cell (3x3, outside the grid is free), as a
-    # separable OR of shifted copies.
-    occ = data == OccupancyGrid.OCCUPIED
-    rows_or = occ.copy()
-    rows_or[:, 1:] |= occ[:, :-1]
-    rows_or[:, :-1] |= occ[:, 1:]
-    inner[...] = rows_or
-    inner[1:, :] |= rows_or[:-1, :]
-    inner[:-1, :] |= rows_or[1:, :]
     unknown = data == OccupancyGrid.UNKNOWN
+    # Unknown cells count only within beyond_known of the known map's bounding box.
+    i0, i1, j0, j1 = 0, h, 0, w
     known_row = (~unknown).any(axis=1)
     if known_row.any():
         known_col = (~unknown).any(axis=0)
@@ -93,40 +80,77 @@ def ray_gains(
         c_lo, c_hi = int(known_col.argmax()), w - 1 - int(known_col[::-1].argmax())
         i0, i1 = max(r_lo - m, 0), min(r_hi + m + 1, h)
         j0, j1 = max(c_lo - m, 0), min(c_hi + m + 1, w)
-        if i0 < i1 and j0 < j1:
-            inner[i0:i1, j0:j1] |= unknown[i0:i1, j0:j1].view(np.uint8) << 1
-    else:
-        inner |= unknown.view(np.uint8) << 1
-    row = np.floor((np.asarray(y, dtype=float) - grid.origin_y) / res).astype(np.intp) + pad
-    col = np.floor((np.asarray(x, dtype=float) - grid.origin_x) / res).astype(np.intp) + pad
-    row = np.clip(row, 0, h + 2 * pad - 1 - pad)
-    col = np.clip(col, 0, w + 2 * pad - 1 - pad)
-    base = row * stride + col
+    row = np.clip(np.floor((np.asarray(y, dtype=float) - grid.origin_y) / res).astype(np.intp),
+                  -pad, h - 1)
+    col = np.clip(np.floor((np.asarray(x, dtype=float) - grid.origin_x) / res).astype(np.intp),
+                  -pad, w - 1)
+    # The lookup table covers the rectangle of the counted cells and the positions, and
+    # a margin of `edge` cells, where a ray's first sample outside it lands. Outside
+    # it nothing counts, and a ray never comes back into a rectangle it has left, so
+    # there everything may block; rays stop at their first blocking sample.
+    counted = i0 < i1 and j0 < j1
+    ra, rb = min([*([i0] if counted else []), *row.tolist()] or [0]), max(
+        [*([i1] if counted else []), *(row + 1).tolist()] or [1])
+    ca, cb = min([*([j0] if counted else []), *col.tolist()] or [0]), max(
+        [*([j1] if counted else []), *(col + 1).tolist()] or [1])
+    edge = int(math.ceil(step / res)) + 2
+    stride = cb - ca + 2 * edge
+    offsets, area = _ray_plan(n_rays, step, max_range, res, stride, min_range)
+    # Bit 0: blocks, bit 1: counts. Beyond the grid everything blocks.
+    code = np.ones((rb - ra + 2 * edge, stride), dtype=np.uint8)
+    gi0, gi1, gj0, gj1 = max(ra, 0), min(rb, h), max(ca, 0), min(cb, w)
+    if gi0 < gi1 and gj0 < gj1:
+        # Occupied cells dilated by one cell (3x3, outside the grid is free), as a
+        # separable OR of shifted copies, over the table's part of the grid.
+        si0, sj0 = max(gi0 - 1, 0), max(gj0 - 1, 0)
+        occ = data[si0:min(gi1 + 1, h), sj0:min(gj1 + 1, w)] == OccupancyGrid.OCCUPIED
+        rows_or = occ.copy()
+        rows_or[:, 1:] |= occ[:, :-1]
+        rows_or[:, :-1] |= occ[:, 1:]
+        dilated = rows_or.copy()
+        dilated[1:, :] |= rows_or[:-1, :]
+        dilated[:-1, :] |= rows_or[1:, :]
+        inner = code[gi0 - ra + edge:gi1 - ra + edge, gj0 - ca + edge:gj1 - ca + edge]
+        inner[...] = dilated[gi0 - si0:gi1 - si0, gj0 - sj0:gj1 - sj0]
+        if counted:
+            code[i0 - ra + edge:i1 - ra + edge, j0 - ca + edge:j1 - ca + edge] |= (
+                unknown[i0:i1, j0:j1].view(np.uint8) << 1)
+    base = (row - ra + edge) * stride + (col - ca + edge)
     table = code.ravel()
     out = np.empty((len(base), n_rays))
-    seen = np.empty((_CHUNK, *offsets.shape))
+    seen = np.zeros((_CHUNK, *offsets.shape))
+    marked = np.empty(seen.size, dtype=np.intp)
+    flat_seen = seen.reshape(-1)
     for s in range(0, len(base), _CHUNK):
         # The sum over samples is numpy's matmul, in chunks as before, so that the gains
         # stay bit for bit what they were (the viewpoints' ties hang on them).
         k = len(base[s:s + _CHUNK])
-        _mark_seen(table, base[s:s + k], offsets, seen[:k])
+        n = _mark_seen(table, base[s:s + k], offsets, flat_seen, marked)
         out[s:s + k] = seen[:k] @ area
+        flat_seen[marked[:n]] = 0.0
     return out
 
 
 @numba.njit(cache=True)
-def _mark_seen(table, base, offsets, seen):  # pragma: no cover - compiled
-    """``seen[k, ray, f] = 1`` where sample ``f`` of ``ray`` from cell ``base[k]`` lies
-    before the ray's first blocking sample (bit 0 of ``table``) and counts (bit 1), else
-    0. The last sample of every ray is a sentinel, never seen."""
+def _mark_seen(table, base, offsets, seen, marked):  # pragma: no cover - compiled
+    """Set ``seen[k, ray, f]`` (flat, all zero before) to 1 where sample ``f`` of ``ray``
+    from cell ``base[k]`` lies before the ray's first blocking sample (bit 0 of
+    ``table``) and counts (bit 1); the flat indices set go to ``marked``, and their
+    number is returned. The last sample of every ray is a sentinel, never seen."""
+    n_rays, samples = offsets.shape
+    n = 0
     for k in range(base.shape[0]):
-        for ray in range(offsets.shape[0]):
-            blocked = False
-            for f in range(offsets.shape[1] - 1):
-                c = 1 if blocked else table[base[k] + offsets[ray, f]]
-                blocked = (c & 1) != 0
-                seen[k, ray, f] = 1.0 if (c & 3) == 2 else 0.0
-            seen[k, ray, offsets.shape[1] - 1] = 0.0
+        for ray in range(n_rays):
+            row = (k * n_rays + ray) * samples
+            for f in range(samples - 1):
+                c = table[base[k] + offsets[ray, f]]
+                if c & 1:
+                    break
+                if c & 2:
+                    seen[row + f] = 1.0
+                    marked[n] = row + f
+                    n += 1
+    return n
 
 
 def fov_gains(gains: np.ndarray, fov: float) -> np.ndarray:
