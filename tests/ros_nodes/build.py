@@ -20,28 +20,27 @@ fails ("Make sure that you have installed catkin_pkg"); so ``catkin_make`` is gi
 
 from __future__ import annotations
 
-import glob
 import os
 import shutil
-import subprocess
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import NamedTuple
 
+from turtlescout.grade.catkin import (
+    BUILD_TIMEOUT_S as BUILD_TIMEOUT,
+)
+from turtlescout.grade.catkin import (
+    CatkinBuildError,
+    catkin_make,
+    catkin_unavailable_reason,
+    setup_env,
+)
+from turtlescout.grade.catkin import tail as _tail
 from turtlescout.ros.kobuki import write_package
 
 NODE_SOURCE = Path(__file__).resolve().parent / "contest_node"
 NODE_PACKAGE = "contest_node"
 NODE_EXECUTABLE = "contest_node"
-BUILD_TIMEOUT = 900.0  # s; a cold build takes well under a minute on 2 cores
-LOG_TAIL_LINES = 40
-# Where a Debian ROS 1 install keeps the CMake configs a C++ node needs.
-_CMAKE_CONFIGS = ("roscpp", "message_generation", "std_msgs", "geometry_msgs", "nav_msgs",
-                  "sensor_msgs")
-
-
-class CatkinBuildError(RuntimeError):
-    """``catkin_make`` failed; the message ends with the tail of its output."""
 
 
 class BuiltNode(NamedTuple):
@@ -51,174 +50,14 @@ class BuiltNode(NamedTuple):
     env: dict[str, str]  # what devel/setup.bash sets or changes, to merge into os.environ
 
 
-def catkin_python() -> str:
-    """The Python interpreter ``catkin_make`` runs under (from its ``#!`` line).
-
-    Returns
-    -------
-    str
-        Its path; ``/usr/bin/python3`` when ``catkin_make`` is not found or unreadable.
-    """
-    catkin_make = shutil.which("catkin_make")
-    if catkin_make:
-        try:
-            with open(catkin_make, "rb") as f:
-                first = f.readline().decode("utf-8", "replace").strip()
-        except OSError:
-            first = ""
-        if first.startswith("#!"):
-            words = first[2:].split()
-            if words and Path(words[0]).name == "env" and len(words) > 1:
-                found = shutil.which(words[1])
-                if found:
-                    return found
-            elif words:
-                return words[0]
-    return "/usr/bin/python3"
-
-
-def _cmake_config_found(package: str) -> bool:
-    """Whether CMake's ``find_package(<package>)`` would find a config under /usr or a prefix."""
-    prefixes = [p for p in os.environ.get("CMAKE_PREFIX_PATH", "").split(os.pathsep) if p]
-    prefixes.append("/usr")
-    for prefix in prefixes:
-        patterns = (f"{prefix}/share/{package}/cmake/{package}Config.cmake",
-                    f"{prefix}/lib/*/cmake/{package}/{package}Config.cmake",
-                    f"{prefix}/lib/cmake/{package}/{package}Config.cmake")
-        if any(glob.glob(p) for p in patterns):
-            return True
-    return False
-
-
-def catkin_unavailable_reason() -> str | None:
-    """Why a catkin C++ node cannot be built here, or ``None`` when it can.
-
-    Checks for ``catkin_make``, ``cmake``, ``make`` and a C++ compiler on ``PATH``,
-    ``catkin_pkg``/``genmsg``/``gencpp`` in catkin's own Python, and the CMake
-    configs of roscpp, message_generation and the message packages the node uses.
-
-    Returns
-    -------
-    str or None
-        A one-line reason naming what is missing (and the Debian packages that
-        bring it), or ``None``.
-    """
-    for tool, debian in (("catkin_make", "catkin"), ("cmake", "cmake"), ("make", "make"),
-                         ("c++", "g++")):
-        if shutil.which(tool) is None:
-            return f"{tool} not found on PATH (apt-get install {debian})"
-    python = catkin_python()
-    probe = subprocess.run([python, "-c", "import catkin_pkg, genmsg, gencpp"],
-                           capture_output=True, text=True, check=False)
-    if probe.returncode != 0:
-        last = (probe.stderr.strip().splitlines() or ["?"])[-1]
-        return (f"catkin's python {python} cannot import catkin_pkg/genmsg/gencpp ({last}); "
-                "apt-get install python3-catkin-pkg ros-message-generation")
-    missing = [p for p in _CMAKE_CONFIGS if not _cmake_config_found(p)]
-    if missing:
-        return (f"no CMake config for {', '.join(missing)} "
-                "(apt-get install ros-core-dev libroscpp-dev ros-message-generation)")
-    return None
-
-
 def catkin_available() -> bool:
-    """Whether :func:`build_contest_node` can work here (see :func:`catkin_unavailable_reason`).
-
-    Returns
-    -------
-    bool
-        True when every tool and CMake config is there.
-    """
+    """Whether :func:`build_contest_node` can work here (see :func:`catkin_unavailable_reason`)."""
     return catkin_unavailable_reason() is None
-
-
-def _tail(text: str, lines: int = LOG_TAIL_LINES) -> str:
-    """The last ``lines`` lines of ``text``."""
-    return "\n".join(text.rstrip().splitlines()[-lines:])
-
-
-def setup_env(space: Path) -> dict[str, str]:
-    """The variables that sourcing ``space/setup.bash`` sets or changes.
-
-    Parameters
-    ----------
-    space : Path
-        A catkin workspace's devel or install space (the folder holding
-        ``setup.bash``). A devel space's file chains the workspaces it was built on
-        (the ``CMAKE_PREFIX_PATH`` of its configure step), so its variables are the
-        combined ones.
-
-    Returns
-    -------
-    dict of str to str
-        Name to new value (``ROS_PACKAGE_PATH``, ``CMAKE_PREFIX_PATH``,
-        ``LD_LIBRARY_PATH``, ``PYTHONPATH``, ...), to merge into a copy of
-        ``os.environ``. ``ROS_MASTER_URI`` is left out: the master's own env says it.
-    """
-    script = f'source "{space / "setup.bash"}" >/dev/null && env -0'
-    proc = subprocess.run(["bash", "-c", script], capture_output=True, check=False)
-    if proc.returncode != 0:
-        raise CatkinBuildError(f"{space / 'setup.bash'}: could not be sourced\n"
-                               + _tail(proc.stderr.decode("utf-8", "replace")))
-    after = {}
-    for item in proc.stdout.decode("utf-8", "replace").split("\0"):
-        name, sep, value = item.partition("=")
-        if sep:
-            after[name] = value
-    # ROS_MASTER_URI is only ros_environment's default (localhost:11311): whoever runs
-    # the master says where it is.
-    ignore = {"_", "SHLVL", "PWD", "OLDPWD", "ROS_MASTER_URI"}
-    return {k: v for k, v in after.items()
-            if k not in ignore and not k.startswith("BASH_FUNC_") and os.environ.get(k) != v}
 
 
 def _catkin_make(workspace: Path, targets: Sequence[str] = (), timeout: float = BUILD_TIMEOUT,
                  env: Mapping[str, str] | None = None) -> str:
-    """Run ``catkin_make [TARGETS] -j2 -DPYTHON_EXECUTABLE=...`` in ``workspace``.
-
-    Parameters
-    ----------
-    workspace : Path
-        The workspace folder (absolute), holding ``src/``.
-    targets : sequence of str
-        Make targets, e.g. ``("install",)``; none builds the devel space only.
-    timeout : float
-        Seconds ``catkin_make`` may take.
-    env : mapping of str to str, optional
-        Variables to add to ``os.environ`` for it (a sourced underlay's).
-
-    Returns
-    -------
-    str
-        Its output (also written to ``workspace/catkin_make.log``).
-
-    Raises
-    ------
-    CatkinBuildError
-        When it is not found, fails or times out; the message ends with the tail of
-        its output.
-    """
-    # catkin_make takes its base path from $PWD, not the process's cwd: say it.
-    command = ["catkin_make", *targets, "--directory", str(workspace), "-j2",
-               f"-DPYTHON_EXECUTABLE={catkin_python()}"]
-    name = " ".join(command[:1 + len(targets)])
-    try:
-        proc = subprocess.run(command, cwd=workspace,
-                              env={**os.environ, **(env or {}), "PWD": str(workspace)},
-                              stdin=subprocess.DEVNULL,
-                              stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                              text=True, timeout=timeout, check=False)
-    except FileNotFoundError as e:
-        raise CatkinBuildError(f"catkin_make not found: {e}") from None
-    except subprocess.TimeoutExpired as e:
-        out = e.output.decode("utf-8", "replace") if isinstance(e.output, bytes) else e.output
-        raise CatkinBuildError(f"{name} timed out after {timeout:.0f} s in {workspace}\n"
-                               + _tail(out or "")) from None
-    (workspace / "catkin_make.log").write_text(proc.stdout)
-    if proc.returncode != 0:
-        raise CatkinBuildError(f"{name} failed (exit {proc.returncode}) in {workspace}\n"
-                               + _tail(proc.stdout))
-    return proc.stdout
+    return catkin_make(workspace, targets, timeout, env)
 
 
 def _node_executable(workspace: Path, output: str) -> Path:

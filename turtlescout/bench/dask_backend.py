@@ -13,10 +13,10 @@ from __future__ import annotations
 import contextlib
 import threading
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from typing import TYPE_CHECKING, Any
 
-from turtlescout.bench.jobs import Job, failure_row, run_job, timeout_row
+from turtlescout.bench.jobs import SweepJob, failure_row, timeout_row
 from turtlescout.contest.records import RunStatus
 from turtlescout.errors import InputError
 
@@ -27,12 +27,12 @@ POLL_S = 0.2
 RESTART_FIELD = "_restart_worker"  # in a row from a timed-out task; never written
 
 
-def _task(job: Job, job_timeout_s: float | None, runs_dir: str | None) -> dict[str, Any]:
+def _task(job: SweepJob, job_timeout_s: float | None, runs_dir: str | None) -> dict[str, Any]:
     """Run on a Dask worker: the job in a thread, abandoned at the timeout."""
     if job_timeout_s is None:
-        return run_job(job, runs_dir)
+        return job.run(runs_dir)
     box: dict[str, Any] = {}
-    thread = threading.Thread(target=lambda: box.update(row=run_job(job, runs_dir)),
+    thread = threading.Thread(target=lambda: box.update(row=job.run(runs_dir)),
                               daemon=True, name="turtlescout-job")
     thread.start()
     thread.join(job_timeout_s)
@@ -70,7 +70,7 @@ def connect(scheduler: Any) -> tuple[Client, bool]:
 
 
 def run_dask(
-    jobs: list[Job],
+    jobs: Sequence[SweepJob],
     scheduler: Any,
     on_result: Callable[[dict[str, Any]], None],
     should_stop: Callable[[], bool] = lambda: False,
@@ -81,7 +81,7 @@ def run_dask(
 
     Parameters
     ----------
-    jobs : list of Job
+    jobs : sequence of SweepJob
     scheduler : str or distributed.Client
         The scheduler's address, or a connected client (left open).
     on_result, should_stop, job_timeout_s, runs_dir
@@ -96,7 +96,7 @@ def run_dask(
     from distributed import as_completed
 
     client, owned = connect(scheduler)
-    futures: dict[Future, Job] = {}
+    futures: dict[Future, SweepJob] = {}
     try:
         for job in jobs:
             fut = client.submit(_task, job, job_timeout_s, runs_dir, pure=False)
@@ -119,7 +119,7 @@ def run_dask(
             client.close()
 
 
-def _row(client: Client, fut: Future, job: Job) -> dict[str, Any]:
+def _row(client: Client, fut: Future, job: SweepJob) -> dict[str, Any]:
     if fut.status == "finished":
         row = fut.result()
         worker = row.pop(RESTART_FIELD, None)

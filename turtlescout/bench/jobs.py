@@ -14,7 +14,7 @@ import traceback
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 
@@ -32,6 +32,17 @@ DEFAULT_GOVERNOR = "strict"
 WORLD_SUFFIXES = (".yaml", ".yml", ".world", ".sdf")
 MAX_JOBS = 100_000  # in one sweep: more is a typo (0-100000000), or a sweep to split
 RUN_FOLDER_CHARS = 200  # of a --keep-runs folder's readable part (then its key's hash)
+
+
+class SweepJob(Protocol):
+    """What the workers run: a :class:`Job`, or a grading job. It pickles."""
+
+    @property
+    def key(self) -> str: ...
+
+    def fields(self) -> dict[str, Any]: ...
+
+    def run(self, runs_dir: str | None = None) -> dict[str, Any]: ...
 
 
 @dataclass(frozen=True)
@@ -119,6 +130,10 @@ class Job:
         if self.contest != DEFAULT_CONTEST.name:
             key += f" contest={self.contest}"
         return key
+
+    def run(self, runs_dir: str | None = None) -> dict[str, Any]:
+        """Play it: :func:`run_job`."""
+        return run_job(self, runs_dir)
 
     def fields(self) -> dict[str, Any]:
         """The job's description as the first fields of its ``results.jsonl`` row."""
@@ -307,12 +322,12 @@ def parse_names(text: str, flag: str) -> list[str]:
     return names
 
 
-def failure_row(job: Job, status: str, error: str) -> dict[str, Any]:
+def failure_row(job: SweepJob, status: str, error: str) -> dict[str, Any]:
     """The row of a job that produced no metrics (a timeout, a dead worker)."""
     return {**job.fields(), "status": status, "error": error}
 
 
-def timeout_row(job: Job, timeout_s: float) -> dict[str, Any]:
+def timeout_row(job: SweepJob, timeout_s: float) -> dict[str, Any]:
     """The row of a job that outlived the job timeout of ``timeout_s`` wall seconds."""
     return failure_row(job, RunStatus.TIMEOUT,
                        f"exceeded the job timeout of {timeout_s:g} s wall time")

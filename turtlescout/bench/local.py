@@ -20,13 +20,13 @@ import os
 import signal
 import time
 from collections import deque
-from collections.abc import Callable, Iterator
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from multiprocessing.connection import Connection, wait
 from pathlib import Path
 from typing import Any
 
-from turtlescout.bench.jobs import Job, failure_row, run_job, timeout_row
+from turtlescout.bench.jobs import SweepJob, failure_row, timeout_row
 from turtlescout.contest.records import RunStatus
 from turtlescout.contest.signals import OTHER_SIGNALS, STOP_SIGNALS, signal_name
 
@@ -51,7 +51,7 @@ def _worker_main(conn: Connection, runs_dir: str | None) -> None:
             return
         if job is None:
             return
-        conn.send(run_job(job, runs_dir))
+        conn.send(job.run(runs_dir))
 
 
 @dataclass
@@ -59,7 +59,7 @@ class _Worker:
     process: multiprocessing.process.BaseProcess
     conn: Connection
     ready: bool = False
-    job: Job | None = None
+    job: SweepJob | None = None
     started: float = 0.0  # when its job was sent (or, until it is ready, when it started)
     stopped_since: float | None = None  # when it was first seen stopped (SIGSTOP)
 
@@ -76,7 +76,7 @@ class _Worker:
 
 
 def run_local(
-    jobs: list[Job],
+    jobs: Sequence[SweepJob],
     workers: int,
     on_result: Callable[[dict[str, Any]], None],
     should_stop: Callable[[], bool] = lambda: False,
@@ -87,7 +87,7 @@ def run_local(
 
     Parameters
     ----------
-    jobs : list of Job
+    jobs : sequence of SweepJob
     workers : int
         At most this many processes (never more than there are jobs).
     on_result : callable

@@ -10,5 +10,6 @@ COMMANDS = (
     "turtlescout.commands.arena",
     "turtlescout.commands.replay",
     "turtlescout.commands.bench",
+    "turtlescout.commands.grade",
     "turtlescout.commands.ros",
 )

@@ -50,6 +50,9 @@ def register(sub) -> None:
     sim.add_argument("--faketime", action="store_true",
                      help="run the node under libfaketime at --rate, so that its wall "
                           "clock (std::chrono, ros::WallTime) keeps pace with sim time")
+    sim.add_argument("--hide", action="append", type=Path, default=[], metavar="PATH",
+                     help="also hide this file or folder from the node it starts "
+                          "(repeatable; the world file and the run folder always are)")
     sim.add_argument("node", nargs="*", metavar="-- COMMAND",
                      help="the node to start, after --; without it, wait for yours")
     sim.set_defaults(func=cmd_sim, live=False, speed=None)  # no live view: RViz is yours
@@ -151,7 +154,7 @@ def cmd_sim(args) -> int:
     try:
         observers = ([Pacer(rate)] if rate is not None else []) + contest_observers(args, out)
         if args.node:  # in the sandbox: its own graph, the world and the run folder hidden
-            hidden = [p for p in (args.world, *(args.model_path or ()), out) if p]
+            hidden = [p for p in (args.world, *(args.model_path or ()), out, *args.hide) if p]
             node = NodeProcess(args.node, env, sandbox=args.sandbox, hidden=hidden,
                                limits=node_limits(args.time_limit), ros=args.ros)
         graph = node.graph if node is not None and node.graph is not None else connect(

@@ -100,7 +100,8 @@ def spawn(argv: list[str], *, mode: str = "auto", pass_fds: Sequence[int] = (),
           network: bool = False, limits: Limits | None = None,
           hidden: Sequence[Path] = (), host_fs: bool = False,
           cwd: Path | None = None, stdout: int | IO[Any] | None = None,
-          stderr: int | IO[Any] | None = None) -> subprocess.Popen[Any]:
+          stderr: int | IO[Any] | None = None,
+          writable: Sequence[Path] = ()) -> subprocess.Popen[Any]:
     """Start ``argv`` in the sandbox (or plainly, under ``off`` or ``auto``'s fallback).
 
     Parameters
@@ -130,6 +131,9 @@ def spawn(argv: list[str], *, mode: str = "auto", pass_fds: Sequence[int] = (),
         Its working folder, which it must see (default: its private HOME).
     stdout, stderr
         As :class:`subprocess.Popen`'s (default: this process's).
+    writable : sequence of Path
+        Folders it may write, at the same paths (a build's workspace; as root the
+        sandbox's uid 65534 must own them), even inside ``hidden``.
 
     Returns
     -------
@@ -166,7 +170,8 @@ def spawn(argv: list[str], *, mode: str = "auto", pass_fds: Sequence[int] = (),
         fds += ["--seccomp", str(seccomp_r)]
     launch = [sys.executable, "-I", "-S", str(LAUNCHER), json.dumps(spec), "--", *argv]
     cmd = bwrap.command(launch, host_fs=host_fs, network=network, read_only=read_only,
-                        hidden=hidden, tmp_bytes=limits.memory_bytes, fds=fds)
+                        hidden=hidden, tmp_bytes=limits.memory_bytes, fds=fds,
+                        writable=writable)
     if cgroups is not None:  # join them before bubblewrap starts anything
         joins = " && ".join(f"echo $$ > {shlex.quote(str(f))}" for f in cgroups.join_files())
         cmd = ["/bin/sh", "-c", f'{joins} && exec "$@"', "sh", *cmd]

@@ -71,10 +71,12 @@ def as_root() -> bool:
 
 def command(argv: Sequence[str], *, host_fs: bool, network: bool,
             read_only: Iterable[Path] = (), hidden: Iterable[Path] = (),
-            tmp_bytes: int | None = None, fds: Sequence[str] = ()) -> list[str]:
+            tmp_bytes: int | None = None, fds: Sequence[str] = (),
+            writable: Iterable[Path] = ()) -> list[str]:
     """The ``bwrap ...`` command that runs ``argv`` in a sandbox.
 
-    ``fds``: extra bwrap options with file descriptors (``--info-fd N``, ``--seccomp N``).
+    ``fds``: extra bwrap options with file descriptors (``--info-fd N``, ``--seccomp N``);
+    ``writable``: folders bound read-write (a build's workspace), after the hiding.
     """
     args = [bwrap_path() or "bwrap", "--unshare-pid", "--unshare-ipc", "--unshare-uts",
             "--unshare-cgroup-try", "--hostname", HOSTNAME, "--new-session",
@@ -109,6 +111,7 @@ def command(argv: Sequence[str], *, host_fs: bool, network: bool,
             args += ["--tmpfs", str(target)]
         elif target.exists():
             args += ["--ro-bind", "/dev/null", str(target)]
+    args += _bind_args([Path(p).absolute() for p in writable], host_fs, private, "--bind")
     return [*args, "--chdir", "/tmp", *fds, "--", *argv]
 
 
@@ -124,9 +127,11 @@ def _system_args() -> list[str]:
     return args
 
 
-def _bind_args(paths: list[Path], host_fs: bool, private: list[Path]) -> list[str]:
-    """Bind each of ``paths`` read-only at the same place, its folders on the way
-    there searchable by the sandbox's user (uid 65534 as root).
+def _bind_args(paths: list[Path], host_fs: bool, private: list[Path],
+               option: str = "--ro-bind") -> list[str]:
+    """Bind each of ``paths`` read-only (``option``: or ``--bind``, read-write) at the
+    same place, its folders on the way there searchable by the sandbox's user (uid
+    65534 as root).
 
     In a view of the system only, those folders are made (mode 755). In a whole-host
     view, a host folder that uid 65534 may not enter (``/root``) is covered by an empty
@@ -147,7 +152,7 @@ def _bind_args(paths: list[Path], host_fs: bool, private: list[Path]) -> list[st
                 args += ["--tmpfs", str(folder)]
                 made.add(folder)
                 inside = True
-        args += ["--ro-bind", str(path.resolve()), str(path)]  # a link: what it names
+        args += [option, str(path.resolve()), str(path)]  # a link: what it names
     return args
 
 

@@ -1,0 +1,335 @@
+"""``turtlescout grade`` on Python submissions: manifests, builds, statuses, limits,
+leftover processes, resuming, repeatability, the rubric and the leaderboard (in
+Chromium). The ROS submissions are in ``test_grade_ros.py``."""
+
+from __future__ import annotations
+
+import csv
+import json
+import os
+import subprocess
+import textwrap
+import time
+from pathlib import Path
+
+import pytest
+
+from turtlescout.cli import main
+from turtlescout.errors import InputError
+from turtlescout.grade.jobs import judge
+from turtlescout.grade.manifest import read_submission
+from turtlescout.grade.rubric import Rubric, load_rubric
+
+CHROMIUM = Path("/usr/bin/chromium")
+TIME_LIMIT = "15"
+
+
+def submission(root: Path, name: str, manifest: str, files: dict[str, str]) -> Path:
+    folder = root / name
+    folder.mkdir(parents=True)
+    (folder / "submission.yaml").write_text(textwrap.dedent(manifest))
+    for file, text in files.items():
+        (folder / file).parent.mkdir(parents=True, exist_ok=True)
+        (folder / file).write_text(textwrap.dedent(text))
+    return folder
+
+
+GOOD = """\
+    from turtlescout.robot.controllers.wander import Wander
+
+
+    class Explorer(Wander):
+        pass
+    """
+CRASH = """\
+    from turtlescout.msgs import Twist
+
+
+    class Crashy:
+        def reset(self, info):
+            self.n = 0
+
+        def step(self, obs):
+            self.n += 1
+            if self.n > 20:
+                raise RuntimeError("lost track of the walls")
+            return Twist(0.1, 0.0)
+    """
+# Leaves a grandchild behind (a new session, SIGINT and SIGTERM ignored) and drives.
+FORKER = """\
+    import subprocess
+    import sys
+
+    from turtlescout.msgs import Twist
+
+    MARKER = "{marker}"
+
+
+    class Forker:
+        def reset(self, info):
+            code = ("import signal, time; signal.signal(signal.SIGINT, signal.SIG_IGN); "
+                    "signal.signal(signal.SIGTERM, signal.SIG_IGN); time.sleep(600)")
+            subprocess.Popen([sys.executable, "-c", code, MARKER], start_new_session=True)
+
+        def step(self, obs):
+            return Twist(0.05, 0.2)
+    """
+HOG = """\
+    from turtlescout.msgs import Twist
+
+
+    class Hog:
+        def reset(self, info):
+            self.blocks = []
+
+        def step(self, obs):
+            self.blocks.append(bytearray(256 << 20))
+            for b in self.blocks[-1:]:
+                b[::4096] = b"x" * len(b[::4096])
+            return Twist(0.0, 0.0)
+    """
+
+
+@pytest.fixture
+def python_class(tmp_path):
+    root = tmp_path / "class"
+    submission(root, "good", "team: Good Team\nkind: python\ncontroller: explorer:Explorer\n",
+               {"explorer.py": GOOD})
+    submission(root, "crash", "team: Crashers\nkind: python\ncontroller: crashy:Crashy\n",
+               {"crashy.py": CRASH})
+    submission(root, "typo", "team: Typo\nkind: pyhton\ncontroller: x:Y\n", {})
+    return root
+
+
+def grade(*args: str) -> int:
+    return main(["grade", *args, "--quiet"])
+
+
+def read_rows(out: Path) -> dict[str, list[dict]]:
+    rows: dict[str, list[dict]] = {}
+    for line in (out / "results.jsonl").read_text().splitlines():
+        row = json.loads(line)
+        rows.setdefault(row["team"], []).append(row)
+    return rows
+
+
+def board(out: Path) -> list[dict]:
+    with (out / "leaderboard.csv").open(newline="") as f:
+        return list(csv.DictReader(f))
+
+
+# -- manifests -----------------------------------------------------------------------
+@pytest.mark.parametrize("manifest, field", [
+    ("kind: python\ncontroller: a:B\n", "team: missing"),
+    ("team: T\nkind: java\n", "kind: expected one of"),
+    ("team: T\nkind: python\ncontroller: nope\n", "controller: expected module:Class"),
+    ("team: T\nkind: python\ncontroller: absent:Thing\n", "controller: no absent.py"),
+    ("team: T\nkind: python\ncontroller: a:B\nspeed: 3\n", "speed: not a field"),
+    ("team: T\nkind: ros1\nnode: n\n", "path: no package.xml"),
+    ("team: T\nkind: ros2\n", "command: give command"),
+    ("team: [1\n", "not valid YAML"),
+])
+def test_a_bad_manifest_is_one_line_naming_the_file_and_field(tmp_path, manifest, field):
+    folder = tmp_path / "t"
+    folder.mkdir()
+    (folder / "submission.yaml").write_text(manifest)
+    (folder / "a.py").write_text("class B: pass\n")
+    with pytest.raises(InputError) as err:
+        read_submission(folder)
+    message = str(err.value)
+    assert str(folder / "submission.yaml") in message and field in message
+    assert "\n" not in message
+
+
+def test_manifests_of_each_kind(tmp_path):
+    py = submission(tmp_path, "py", "team: A\nkind: python\ncontroller: pkg.mod:C\n",
+                    {"pkg/__init__.py": "", "pkg/mod.py": "class C: pass\n"})
+    assert read_submission(py).controller == "pkg.mod:C"
+    ros2 = submission(tmp_path, "r2", "team: B\nkind: ros2\nmodule: scout.node\n", {})
+    assert read_submission(ros2).command == ("python3", "-m", "scout.node")
+    ros1 = submission(tmp_path, "r1", "team: C\nkind: ros1\nnode: contest1\n",
+                      {"package.xml": "<package><name>contest1</name></package>"})
+    sub = read_submission(ros1)
+    assert (sub.package, sub.node, sub.ros) == ("contest1", "contest1", "1")
+
+
+# -- the rubric ----------------------------------------------------------------------
+def test_the_default_rule_ranks_by_coverage_then_t95():
+    rule = Rubric()
+    assert rule.run_points({"coverage": 0.5, "status": "ok"}) == 50.0
+    assert rule.run_points({"coverage": 0.9, "status": "tampered"}) == 0.0
+    assert "100 x coverage" in rule.describe() and "t95_s" in rule.describe()
+
+
+def test_a_rule_file_weighs_the_terms(tmp_path):
+    path = tmp_path / "rubric.yaml"
+    path.write_text("name: course rubric\npoints: {coverage: 80, map_accuracy: 20, "
+                    "visible_collisions: -5, t95_s: -0.01}\ntie_break: map_accuracy\n")
+    rule = load_rubric(path)
+    row = {"coverage": 1.0, "map_accuracy": 0.5, "visible_collisions": 2, "t95_s": None,
+           "time_limit_s": 100.0, "status": "ok"}
+    assert rule.run_points(row) == pytest.approx(80 + 10 - 10 - 1)
+    path.write_text("points: {coverage: lots}\n")
+    with pytest.raises(InputError, match=r"rubric.yaml: points.coverage: expected a number"):
+        load_rubric(path)
+    path.write_text("points: {luck: 1}\n")
+    with pytest.raises(InputError, match=r"points\.luck: unknown term"):
+        load_rubric(path)
+
+
+def test_judge_names_limits_and_never_leaves_a_failure_blank():
+    assert judge({"status": "completed"}, 0, "", None) == ("ok", "")
+    hit = {"status": "controller-error",
+           "error": "the controller process hit its memory limit (2 GiB) (exit code -9)"}
+    assert judge(hit, 2, "", None)[0] == "memory limit (2 GiB)"
+    status, reason = judge(None, 1, "Traceback ...\nImportError: no module named x\n", None)
+    assert status == "no-result" and "ImportError" in reason
+    status, reason = judge(None, None, "", 30.0)
+    assert status == "wall-clock limit (30 s)" and reason
+    assert judge({"status": "tampered"}, 2, "", None)[1]
+
+
+# -- a class ------------------------------------------------------------------------
+def test_a_class_is_graded_ranked_and_resumed(python_class, tmp_path):
+    out = tmp_path / "out"
+    assert grade(str(python_class), "--arena-seeds", "0-1", "--time-limit", TIME_LIMIT,
+                 "--workers", "2", "--out", str(out)) == 0
+    rows = read_rows(out)
+    assert {r["status"] for r in rows["Good Team"]} == {"ok"}
+    assert len(rows["Good Team"]) == 2 and all(r["coverage"] > 0.05 for r in rows["Good Team"])
+    crashed = rows["Crashers"]
+    assert {r["status"] for r in crashed} == {"controller-error"}
+    assert all("lost track of the walls" in r["reason"] for r in crashed)
+    assert "Typo" not in rows  # a bad manifest is a row of the board, with no runs
+    teams = board(out)
+    assert [t["team"] for t in teams] == ["Good Team", "Crashers", "typo"]
+    assert teams[2]["status"] == "bad-submission" and "kind: expected one of" in teams[2][
+        "reason"]
+    # every run's report exists where the leaderboard links it
+    page = (out / "leaderboard.html").read_text()
+    for r in rows["Good Team"] + crashed:
+        assert (out / r["run"] / "report.html").is_file()
+        assert f"{r['run']}/report.html" in page
+    crash_page = (out / "teams" / "crash.html").read_text()
+    assert "lost track of the walls" in crash_page and "Last 50 lines of stderr" in crash_page
+    # resuming plays nothing again; grading anew gives the same scores
+    before = (out / "results.jsonl").read_text()
+    assert grade(str(python_class), "--arena-seeds", "0-1", "--time-limit", TIME_LIMIT,
+                 "--out", str(out)) == 0
+    assert (out / "results.jsonl").read_text() == before
+    again = tmp_path / "again"
+    assert grade(str(python_class), "--arena-seeds", "0-1", "--time-limit", TIME_LIMIT,
+                 "--out", str(again)) == 0
+    assert [(t["team"], t["score"]) for t in board(again)] == [
+        (t["team"], t["score"]) for t in teams]
+
+
+def test_an_edited_submission_is_built_and_played_anew(python_class, tmp_path):
+    out = tmp_path / "out"
+    args = [str(python_class), "--arena-seeds", "0", "--time-limit", "5", "--out", str(out)]
+    assert grade(*args) == 0
+    first = read_rows(out)["Crashers"][0]
+    (python_class / "crash" / "crashy.py").write_text("  class Crashy: pass\n")
+    assert grade(*args) == 0
+    rows = read_rows(out)["Crashers"]
+    assert len(rows) == 2 and rows[0]["key"] == first["key"]
+    assert rows[1]["status"] == "failed-to-start" and "IndentationError" in rows[1]["reason"]
+    (python_class / "crash" / "crashy.py").write_text(
+        textwrap.dedent(GOOD).replace("Explorer", "Crashy"))
+    assert grade(*args) == 0
+    rows = read_rows(out)["Crashers"]
+    assert len(rows) == 3 and rows[2]["status"] == "ok"
+    assert {t["status"] for t in board(out)[:2]} == {"ok"}
+
+
+def test_limits_and_leftover_processes(tmp_path, contained):
+    marker = f"turtlescout-grade-leftover-{os.getpid()}-{time.monotonic_ns()}"
+    root = tmp_path / "class"
+    submission(root, "forker", "team: Forkers\nkind: python\ncontroller: forker:Forker\n",
+               {"forker.py": FORKER.format(marker=marker)})
+    submission(root, "hog", "team: Hogs\nkind: python\ncontroller: hog:Hog\n",
+               {"hog.py": HOG})
+    out = tmp_path / "out"
+    assert grade(str(root), "--arena-seeds", "0", "--time-limit", "10", "--workers", "2",
+                 "--sandbox", "require", "--out", str(out)) == 0
+    rows = read_rows(out)
+    assert rows["Forkers"][0]["status"] == "ok"
+    hog = rows["Hogs"][0]
+    assert hog["status"] in ("memory limit (2 GiB)", "controller-error"), hog
+    assert hog["reason"]  # never blank: MemoryError where the limit is an rlimit
+    left = subprocess.run(["pgrep", "-f", marker], capture_output=True, text=True)
+    assert left.stdout.strip() == "", f"left behind: {left.stdout}"
+
+
+def test_a_wall_clock_limit_ends_a_hung_run(tmp_path):
+    root = tmp_path / "class"
+    submission(root, "slow", "team: Sleepy\nkind: python\ncontroller: slow:Slow\n",
+               {"slow.py": """\
+                   import time
+
+                   from turtlescout.msgs import Twist
+
+
+                   class Slow:
+                       def reset(self, info):
+                           pass
+
+                       def step(self, obs):
+                           time.sleep(0.5)
+                           return Twist(0.0, 0.0)
+                   """})
+    out = tmp_path / "out"
+    assert grade(str(root), "--arena-seeds", "0", "--time-limit", "60", "--wall-limit", "8",
+                 "--out", str(out)) == 0
+    row = read_rows(out)["Sleepy"][0]
+    assert row["status"] == "wall-clock limit (8 s)" and row["reason"]
+    assert (out / row["run"] / "metrics.json").is_file()  # its partial run is kept
+
+
+def test_bad_flags_are_one_line(python_class, tmp_path, capsys):
+    assert main(["grade", str(tmp_path / "none"), "--arena-seeds", "0", "--out",
+                 str(tmp_path / "o")]) == 2
+    assert "no such folder" in capsys.readouterr().err
+    assert main(["grade", str(python_class), "--out", str(tmp_path / "o")]) == 2
+    assert "--worlds or --arena-seeds" in capsys.readouterr().err
+    rule = tmp_path / "r.yaml"
+    rule.write_text("points: 3\n")
+    assert main(["grade", str(python_class), "--arena-seeds", "0", "--rubric", str(rule),
+                 "--out", str(tmp_path / "o")]) == 2
+    assert "--rubric" in capsys.readouterr().err
+
+
+# -- the leaderboard in a browser -------------------------------------------------------
+def test_the_leaderboard_sorts_and_its_links_open(python_class, tmp_path):
+    if not CHROMIUM.exists():
+        pytest.skip("no browser: Debian chromium is not installed at /usr/bin/chromium")
+    sync_api = pytest.importorskip("playwright.sync_api")
+    out = tmp_path / "out"
+    assert grade(str(python_class), "--arena-seeds", "0", "--time-limit", "10",
+                 "--out", str(out)) == 0
+    errors: list[str] = []
+    with sync_api.sync_playwright() as p:
+        browser = p.chromium.launch(executable_path=str(CHROMIUM),
+                                    args=["--no-sandbox", "--disable-gpu"])
+        try:
+            page = browser.new_page()
+            page.on("pageerror", lambda e: errors.append(str(e)))
+            page.goto((out / "leaderboard.html").resolve().as_uri())
+            teams = lambda: page.locator("#leaderboard tbody tr td:nth-child(2)").all_inner_texts()  # noqa: E731
+            assert teams() == ["Good Team", "Crashers", "typo"]
+            page.click("#leaderboard th:has-text('team')")
+            assert teams() == ["Crashers", "Good Team", "typo"]
+            page.click("#leaderboard th:has-text('score')")
+            page.click("#leaderboard th:has-text('score')")  # descending
+            assert teams()[0] == "Good Team"
+            # a world cell's link opens that run's report
+            page.locator("#leaderboard tbody tr").first.locator("a:has-text('seed 0')").click()
+            page.wait_for_load_state("load")
+            assert page.url.endswith("/report.html") and "good" in page.url
+            page.go_back()
+            page.click("text=Crashers")
+            assert page.url.endswith("/teams/crash.html")
+            assert "lost track of the walls" in page.content()
+            assert errors == []
+        finally:
+            browser.close()
