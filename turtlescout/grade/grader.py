@@ -271,6 +271,9 @@ def _jobs_for(team: Team, arenas: Sequence[Arena], seeds: Sequence[int], contest
             return (f"no Python with {ROS_MODULES[ros]} to play this ROS {ros} node: set "
                     f"{ROS_PYTHON_VARS[ros]} or --ros{ros}-python")
         python = found
+        # the node's python3 is that Python: it has rospy or rclpy
+        env["PATH"] = os.pathsep.join([os.path.dirname(python),
+                                       env.get("PATH", os.environ.get("PATH", ""))])
         robot = ["--robot", "turtlebot4"] if ros == "2" and contest_profile(
             contest).robot.name == "turtlebot4" else []
         hides = [x for h in hidden for x in ("--hide", str(h))]
