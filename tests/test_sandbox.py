@@ -253,6 +253,9 @@ def test_stop_ends_every_process_even_a_grandchild_in_a_new_session(contained):
     proc = spawn([sys.executable, "-c", LEAVE_GRANDCHILD, name], mode="require",
                  stdout=subprocess.PIPE)
     assert proc.stdout.readline() == b"left\n"
+    deadline = time.monotonic() + 10.0  # the grandchild names itself in its own time
+    while not survivors(name) and time.monotonic() < deadline:
+        time.sleep(0.05)
     assert survivors(name)
     groups = [] if proc.cgroups is None else [g for g in (proc.cgroups.memory,
                                                            proc.cgroups.pids) if g]
