@@ -35,8 +35,10 @@ ALLOWED = {
     "api": (*BASE, "world", "sim", "msgs", "robot", "contest", "outputs", "ros", "sandbox"),
     "bench": (*BASE, "world", "sim", "msgs", "robot", "contest", "outputs", "api", "sandbox"),
     "gym": (*BASE, "world", "sim", "msgs", "robot", "contest", "outputs", "api", "sandbox"),
+    # Grading plays each run through the command line, in a process of its own.
+    "grade": (*BASE, "world", "contest", "outputs", "ros", "bench", "sandbox"),
     "commands": (*BASE, "world", "sim", "msgs", "robot", "contest", "outputs", "api", "bench",
-                 "ros", "sandbox"),
+                 "grade", "ros", "sandbox"),
     "cli": ("errors", "commands"),
 }
 

@@ -102,8 +102,8 @@ def cmd_grade(args: argparse.Namespace) -> int:
     from turtlescout.bench.jobs import parse_seed_range
     from turtlescout.bench.sweep import StopOnSignals, default_workers
     from turtlescout.grade.grader import grade_class
+    from turtlescout.grade.leaderboard import LEADERBOARD_CSV, LEADERBOARD_HTML, summary
     from turtlescout.grade.rubric import load_rubric
-    from turtlescout.outputs.leaderboard import LEADERBOARD_CSV, LEADERBOARD_HTML, summary
     from turtlescout.sandbox import check_sandbox
 
     if args.scheduler and args.workers:

@@ -1,3 +1,3 @@
 """Grading a class: submissions (:mod:`.manifest`), built once (:mod:`.build`,
 :mod:`.catkin`), played as jobs (:mod:`.jobs`), scored by a rule (:mod:`.rubric`) and
-ranked (:mod:`.grader`); the leaderboard is :mod:`turtlescout.outputs.leaderboard`."""
+ranked (:mod:`.grader`) on the leaderboard (:mod:`.leaderboard`)."""

@@ -197,7 +197,7 @@ def grade_class(
                                         and j.key in rows], rubric) for t in teams], rubric)
         result = GradeResult(standings, rubric, out_dir, complete, run_count, skipped,
                              [a.label for a in arenas])
-        from turtlescout.outputs.leaderboard import write_leaderboard
+        from turtlescout.grade.leaderboard import write_leaderboard
 
         write_leaderboard(result)
         return result

@@ -112,11 +112,11 @@ def label_of(part: object) -> str | None:
 def status_of(part: object) -> str | None:
     """What ``part`` says it is doing: its ``status``, else its ``state`` (an enum's
     value), else None."""
-    # getattr, not isinstance: a runtime Protocol check costs ~20 us, and this runs
-    # every control step
-    value = getattr(part, "status", None)
-    if value is None:
-        value = getattr(part, "state", None)
+    value = None
+    if isinstance(part, ReportsStatus):
+        value = part.status
+    if value is None and isinstance(part, StateMachine):
+        value = part.state
     if value is None:
         return None
     return str(value.value if isinstance(value, Enum) else value)
