@@ -333,3 +333,31 @@ def test_the_leaderboard_sorts_and_its_links_open(python_class, tmp_path):
             assert errors == []
         finally:
             browser.close()
+
+
+def test_a_dask_cluster_grades_as_local_workers_do(python_class, tmp_path):
+    distributed = pytest.importorskip("distributed")
+    args = [str(python_class), "--arena-seeds", "0", "--time-limit", "8"]
+    assert grade(*args, "--out", str(tmp_path / "local")) == 0
+    with distributed.LocalCluster(n_workers=2, processes=True, threads_per_worker=1,
+                                  dashboard_address=None) as cluster:
+        assert grade(*args, "--scheduler", cluster.scheduler_address,
+                     "--out", str(tmp_path / "dask")) == 0
+    scores = lambda out: [(t["team"], t["score"], t["status"]) for t in board(out)]  # noqa: E731
+    assert scores(tmp_path / "dask") == scores(tmp_path / "local")
+    assert len(read_rows(tmp_path / "dask")["Good Team"]) == 1
+
+
+def test_hostile_names_and_folders_cost_nothing(tmp_path):
+    from turtlescout.grade.grader import digest_of
+    from turtlescout.grade.leaderboard import _cell_text
+
+    folder = tmp_path / "team"
+    folder.mkdir()
+    (folder / "a.py").write_text("x = 1\n")
+    (folder / "everything").symlink_to("/")  # never followed
+    first = digest_of(folder)
+    (folder / "a.py").write_text("x = 2\n")
+    assert digest_of(folder) != first
+    assert _cell_text("=HYPERLINK(\"http://x\")").startswith("'")
+    assert _cell_text("-1.5") == "-1.5" and _cell_text("Team 7") == "Team 7"

@@ -35,6 +35,7 @@ from turtlescout.rulebook import contest_profile
 
 BUILDS_FOLDER = "builds"
 DIGEST_MAX_BYTES = 256 << 20  # of a submission's files hashed; more is hashed by size only
+DIGEST_MAX_FILES = 100_000
 ROS_PYTHON_VARS = {"1": "TURTLESCOUT_ROS1_PYTHON", "2": "TURTLESCOUT_ROS2_PYTHON"}
 ROS_MODULES = {"1": "rospy", "2": "rclpy"}
 PYTHON_WORDS = ("python", "python3")
@@ -78,22 +79,33 @@ def ros_python(ros: str, given: str | None = None) -> str | None:
 
 
 def digest_of(folder: Path) -> str:
-    """12 hex digits of the SHA-1 of a folder's file names and contents (symlinks by
-    their target; past :data:`DIGEST_MAX_BYTES`, files by size)."""
+    """12 hex digits of the SHA-1 of a folder's file names and contents. Symlinks count
+    by their target's name and are never followed; past :data:`DIGEST_MAX_BYTES` files
+    count by size, past :data:`DIGEST_MAX_FILES` not at all (a hostile folder costs
+    little)."""
     sha = hashlib.sha1()
-    budget = DIGEST_MAX_BYTES
-    for path in sorted(p for p in folder.rglob("*") if "__pycache__" not in p.parts):
-        rel = path.relative_to(folder).as_posix()
-        sha.update(rel.encode("utf-8", "surrogatepass") + b"\0")
-        if path.is_symlink():
-            sha.update(os.readlink(path).encode("utf-8", "surrogatepass"))
-        elif path.is_file():
-            size = path.stat().st_size
-            if size <= budget:
-                budget -= size
-                sha.update(path.read_bytes())
-            else:
-                sha.update(str(size).encode())
+    budget, files = DIGEST_MAX_BYTES, 0
+    for top, dirs, names in os.walk(folder, followlinks=False):
+        dirs[:] = sorted(d for d in dirs if d != "__pycache__")
+        for name in sorted(names) + [d for d in dirs if os.path.islink(os.path.join(top, d))]:
+            files += 1
+            if files > DIGEST_MAX_FILES:
+                return sha.hexdigest()[:12]
+            path = Path(top, name)
+            sha.update(path.relative_to(folder).as_posix().encode("utf-8", "surrogatepass")
+                       + b"\0")
+            try:
+                if path.is_symlink():
+                    sha.update(os.readlink(path).encode("utf-8", "surrogatepass"))
+                elif path.is_file():
+                    size = path.stat().st_size
+                    if size <= budget:
+                        budget -= size
+                        sha.update(path.read_bytes())
+                    else:
+                        sha.update(str(size).encode())
+            except OSError:
+                sha.update(b"unreadable")
     return sha.hexdigest()[:12]
 
 

@@ -105,7 +105,7 @@ def summary(team: TeamScore) -> dict[str, Any]:
 def leaderboard_csv(result: GradeResult) -> str:
     """One row per team: its rank, score, means, totals and status."""
     buf = io.StringIO()
-    w = csv.writer(buf)
+    w = _SafeWriter(buf)
     w.writerow(["rank", "team", "kind", "status", "score", "mean_coverage", "mean_t95_s",
                 "speed_violation_s", "collisions", "mean_map_accuracy", "runs", "reason"])
     for rank, t in enumerate(result.standings, 1):
@@ -120,7 +120,7 @@ def leaderboard_csv(result: GradeResult) -> str:
 def runs_csv(result: GradeResult) -> str:
     """One row per run: the team, the world, the seed, the status and the scores."""
     buf = io.StringIO()
-    w = csv.writer(buf)
+    w = _SafeWriter(buf)
     w.writerow(["team", "world", "seed", "status", "coverage", "t95_s", "speed_violation_s",
                 "collisions", "map_accuracy", "reason", "report"])
     for t in result.standings:
@@ -130,6 +130,25 @@ def runs_csv(result: GradeResult) -> str:
                         r.get("visible_collisions"), r.get("map_accuracy"),
                         r.get("reason") or r.get("error") or "", _report(r)])
     return buf.getvalue()
+
+
+def _cell_text(value: Any) -> Any:
+    """A CSV cell that a spreadsheet never runs: text starting with ``= + - @`` (a team
+    named ``=HYPERLINK(...)``) gets a leading ``'``."""
+    if isinstance(value, str) and value[:1] in ("=", "+", "-", "@", "\t", "\r"):
+        try:
+            float(value)  # a number, such as a negative score, stays one
+        except ValueError:
+            return "'" + value
+    return value
+
+
+class _SafeWriter:
+    def __init__(self, buf: io.StringIO):
+        self._w = csv.writer(buf)
+
+    def writerow(self, row: list[Any]) -> None:
+        self._w.writerow([_cell_text(v) for v in row])
 
 
 def _fmt(value: float | None, digits: int) -> str:
