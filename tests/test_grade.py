@@ -361,3 +361,28 @@ def test_hostile_names_and_folders_cost_nothing(tmp_path):
     assert digest_of(folder) != first
     assert _cell_text("=HYPERLINK(\"http://x\")").startswith("'")
     assert _cell_text("-1.5") == "-1.5" and _cell_text("Team 7") == "Team 7"
+
+
+def test_a_stopped_grading_resumes(python_class, tmp_path):
+    import signal
+    import sys
+
+    out = tmp_path / "out"
+    args = [str(python_class), "--arena-seeds", "0-5", "--time-limit", "30", "--workers", "1",
+            "--out", str(out), "--quiet"]
+    proc = subprocess.Popen([sys.executable, "-c", "import sys; from turtlescout.cli import "
+                             "main; sys.exit(main(sys.argv[1:]))", "grade", *args],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE)
+    results = out / "results.jsonl"
+    deadline = time.monotonic() + 120
+    while time.monotonic() < deadline and not (results.is_file() and results.read_text()):
+        time.sleep(0.2)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 130, err
+    assert b"run the same command again to resume" in err
+    done = len(results.read_text().splitlines())
+    assert 1 <= done < 12
+    assert grade(*args[:-1]) == 0
+    rows = [json.loads(x) for x in results.read_text().splitlines()]
+    assert len(rows) == 12 and len({r["key"] for r in rows}) == 12
