@@ -171,8 +171,8 @@ def grade_class(
                 out_dir / BUILDS_FOLDER / t.slug for t in teams if t is not team]
             made = _jobs_for(team, arenas, seeds, contest, limit, wall, out_dir, sandbox,
                              pythons, [*hidden_common, *others])
-            if isinstance(made, str):  # no Python for its ROS: the team's row says so
-                team.build = Build(False, "grader-error", made, team.build.log)
+            if isinstance(made, tuple):  # it cannot play here: the team's row says why
+                team.build = Build(False, made[0], made[1], team.build.log)
                 continue
             jobs.extend(made)
         results_path = out_dir / RESULTS_FILE
@@ -263,7 +263,9 @@ def _cached_build(team: Team, out_dir: Path, hidden: list[Path], sandbox: str) -
 
 def _jobs_for(team: Team, arenas: Sequence[Arena], seeds: Sequence[int], contest: str,
               limit: float, wall: float, out_dir: Path, sandbox: str,
-              pythons: dict[str, str | None], hidden: list[Path]) -> list[GradeJob] | str:
+              pythons: dict[str, str | None],
+              hidden: list[Path]) -> list[GradeJob] | tuple[str, str]:
+    """The team's jobs, or the status and reason why it cannot play here."""
     sub = team.submission
     assert sub is not None
     common = ["--sandbox", sandbox, "--governor", "off"]
@@ -275,13 +277,20 @@ def _jobs_for(team: Team, arenas: Sequence[Arena], seeds: Sequence[int], contest
         from turtlescout.sandbox import check_sandbox
 
         if not check_sandbox(sandbox):  # its own network and ROS graph: no crosstalk
-            return ("ROS nodes are graded only in the sandbox, which gives each run a ROS "
-                    "graph of its own (apt-get install bubblewrap; not --sandbox off)")
+            return ("grader-error", "ROS nodes are graded only in the sandbox, which gives "
+                    "each run a ROS graph of its own (apt-get install bubblewrap; not "
+                    "--sandbox off)")
         ros = sub.ros or "1"
+        from turtlescout.ros.topics import topics_for
+
+        try:
+            topics_for(contest_profile(contest).robot, ros)
+        except InputError as exc:  # a ROS 1 node and the TurtleBot 4
+            return "incompatible", f"{contest}: {str(exc).removeprefix('--robot ')}"
         found = pythons[ros]
         if found is None:
-            return (f"no Python with {ROS_MODULES[ros]} to play this ROS {ros} node: set "
-                    f"{ROS_PYTHON_VARS[ros]} or --ros{ros}-python")
+            return ("grader-error", f"no Python with {ROS_MODULES[ros]} to play this ROS "
+                    f"{ros} node: set {ROS_PYTHON_VARS[ros]} or --ros{ros}-python")
         python = found
         # the node's python3 is that Python: it has rospy or rclpy
         env["PATH"] = os.pathsep.join([os.path.dirname(python),
@@ -298,7 +307,7 @@ def _jobs_for(team: Team, arenas: Sequence[Arena], seeds: Sequence[int], contest
         argv = ["ros", "sim", *common, "--ros", ros, "--rate", "max", *robot, *hides,
                 "--", *node]
         if sub.kind == "ros1" and shutil.which("rosrun", path=env.get("PATH")) is None:
-            return "rosrun not found on PATH (apt-get install rosbash)"
+            return "grader-error", "rosrun not found on PATH (apt-get install rosbash)"
     return [GradeJob(team.team_name, team.slug, sub.kind, team.digest, arena, seed, contest,
                      limit, python, tuple(argv), str(sub.folder), tuple(sorted(env.items())),
                      wall, str(out_dir))
