@@ -343,10 +343,20 @@ def foxglove():
 # -- the fast subset: `python3 -m pytest -m "not slow"` (docs/testing.md) ---------------------
 
 # Whole files marked slow: they build or start ROS nodes (where ROS is there to run them).
-SLOW_FILES = ("test_ros1.py", "test_ros2.py", "test_kobuki_msgs.py", "ros2/")
+SLOW_FILES = ("test_ros1.py", "test_ros2.py", "test_kobuki_msgs.py", "ros2/",
+              "test_grade_ros.py")
 # The tests that took 6 s or more on 2 busy cores (every case of a parametrized one), and
 # those whose long module fixture only slow tests share otherwise.
 SLOW_TESTS = {
+    "test_grade.py": (
+        "test_a_class_is_graded_ranked_and_resumed",
+        "test_an_edited_submission_is_built_and_played_anew",
+        "test_limits_and_leftover_processes",
+        "test_a_wall_clock_limit_ends_a_hung_run",
+        "test_the_leaderboard_sorts_and_its_links_open",
+        "test_a_dask_cluster_grades_as_local_workers_do",
+        "test_a_stopped_grading_resumes",
+    ),
     "test_api.py": (
         "test_same_seed_same_run",
     ),

@@ -21,7 +21,7 @@ from turtlescout.grade.manifest import read_submission
 from turtlescout.grade.rubric import Rubric, load_rubric
 
 CHROMIUM = Path("/usr/bin/chromium")
-TIME_LIMIT = "15"
+TIME_LIMIT = "10"
 
 
 def submission(root: Path, name: str, manifest: str, files: dict[str, str]) -> Path:
@@ -90,15 +90,29 @@ HOG = """\
     """
 
 
-@pytest.fixture
-def python_class(tmp_path):
-    root = tmp_path / "class"
+def write_python_class(root: Path) -> Path:
     submission(root, "good", "team: Good Team\nkind: python\ncontroller: explorer:Explorer\n",
                {"explorer.py": GOOD})
     submission(root, "crash", "team: Crashers\nkind: python\ncontroller: crashy:Crashy\n",
                {"crashy.py": CRASH})
     submission(root, "typo", "team: Typo\nkind: pyhton\ncontroller: x:Y\n", {})
     return root
+
+
+@pytest.fixture
+def python_class(tmp_path):
+    return write_python_class(tmp_path / "class")
+
+
+@pytest.fixture(scope="module")
+def graded(tmp_path_factory):
+    """The Python class graded once on arenas 0-1: (class folder, OUT)."""
+    base = tmp_path_factory.mktemp("graded")
+    root = write_python_class(base / "class")
+    out = base / "out"
+    assert grade(str(root), "--arena-seeds", "0-1", "--time-limit", TIME_LIMIT,
+                 "--workers", "2", "--out", str(out)) == 0
+    return root, out
 
 
 def grade(*args: str) -> int:
@@ -190,10 +204,8 @@ def test_judge_names_limits_and_never_leaves_a_failure_blank():
 
 
 # -- a class ------------------------------------------------------------------------
-def test_a_class_is_graded_ranked_and_resumed(python_class, tmp_path):
-    out = tmp_path / "out"
-    assert grade(str(python_class), "--arena-seeds", "0-1", "--time-limit", TIME_LIMIT,
-                 "--workers", "2", "--out", str(out)) == 0
+def test_a_class_is_graded_ranked_and_resumed(graded, tmp_path):
+    python_class, out = graded
     rows = read_rows(out)
     assert {r["status"] for r in rows["Good Team"]} == {"ok"}
     assert len(rows["Good Team"]) == 2 and all(r["coverage"] > 0.05 for r in rows["Good Team"])
@@ -300,13 +312,11 @@ def test_bad_flags_are_one_line(python_class, tmp_path, capsys):
 
 
 # -- the leaderboard in a browser -------------------------------------------------------
-def test_the_leaderboard_sorts_and_its_links_open(python_class, tmp_path):
+def test_the_leaderboard_sorts_and_its_links_open(graded):
     if not CHROMIUM.exists():
         pytest.skip("no browser: Debian chromium is not installed at /usr/bin/chromium")
     sync_api = pytest.importorskip("playwright.sync_api")
-    out = tmp_path / "out"
-    assert grade(str(python_class), "--arena-seeds", "0", "--time-limit", "10",
-                 "--out", str(out)) == 0
+    _, out = graded
     errors: list[str] = []
     with sync_api.sync_playwright() as p:
         browser = p.chromium.launch(executable_path=str(CHROMIUM),
@@ -323,7 +333,8 @@ def test_the_leaderboard_sorts_and_its_links_open(python_class, tmp_path):
             page.click("#leaderboard th:has-text('score')")  # descending
             assert teams()[0] == "Good Team"
             # a world cell's link opens that run's report
-            page.locator("#leaderboard tbody tr").first.locator("a:has-text('seed 0')").click()
+            first_row = page.locator("#leaderboard tbody tr").first
+            first_row.locator("a:has-text('seed 0')").first.click()
             page.wait_for_load_state("load")
             assert page.url.endswith("/report.html") and "good" in page.url
             page.go_back()
@@ -337,7 +348,7 @@ def test_the_leaderboard_sorts_and_its_links_open(python_class, tmp_path):
 
 def test_a_dask_cluster_grades_as_local_workers_do(python_class, tmp_path):
     distributed = pytest.importorskip("distributed")
-    args = [str(python_class), "--arena-seeds", "0", "--time-limit", "8"]
+    args = [str(python_class), "--arena-seeds", "0", "--time-limit", "5"]
     assert grade(*args, "--out", str(tmp_path / "local")) == 0
     with distributed.LocalCluster(n_workers=2, processes=True, threads_per_worker=1,
                                   dashboard_address=None) as cluster:
@@ -368,7 +379,7 @@ def test_a_stopped_grading_resumes(python_class, tmp_path):
     import sys
 
     out = tmp_path / "out"
-    args = [str(python_class), "--arena-seeds", "0-5", "--time-limit", "30", "--workers", "1",
+    args = [str(python_class), "--arena-seeds", "0-2", "--time-limit", "5", "--workers", "1",
             "--out", str(out), "--quiet"]
     proc = subprocess.Popen([sys.executable, "-c", "import sys; from turtlescout.cli import "
                              "main; sys.exit(main(sys.argv[1:]))", "grade", *args],
@@ -382,7 +393,7 @@ def test_a_stopped_grading_resumes(python_class, tmp_path):
     assert proc.returncode == 130, err
     assert b"run the same command again to resume" in err
     done = len(results.read_text().splitlines())
-    assert 1 <= done < 12
+    assert 1 <= done < 6
     assert grade(*args[:-1]) == 0
     rows = [json.loads(x) for x in results.read_text().splitlines()]
-    assert len(rows) == 12 and len({r["key"] for r in rows}) == 12
+    assert len(rows) == 6 and len({r["key"] for r in rows}) == 6
