@@ -304,6 +304,9 @@ def test_bad_flags_are_one_line(python_class, tmp_path, capsys):
     assert "no such folder" in capsys.readouterr().err
     assert main(["grade", str(python_class), "--out", str(tmp_path / "o")]) == 2
     assert "--worlds or --arena-seeds" in capsys.readouterr().err
+    assert main(["grade", str(python_class), "--arena-seeds", "0", "--out",
+                 str(python_class / "out")]) == 2
+    assert "inside the class folder" in capsys.readouterr().err
     rule = tmp_path / "r.yaml"
     rule.write_text("points: 3\n")
     assert main(["grade", str(python_class), "--arena-seeds", "0", "--rubric", str(rule),

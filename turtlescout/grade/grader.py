@@ -146,6 +146,9 @@ def grade_class(
     wall = float(wall_limit_s if wall_limit_s is not None else limit + 300.0)
     rubric = rubric or Rubric()
     out_dir = Path(out_dir).absolute()
+    if out_dir.resolve().is_relative_to(Path(class_dir).resolve()):
+        raise InputError(f"{out_dir}: inside the class folder {class_dir}: it would be "
+                         "graded as a team; put it elsewhere")
     folders = find_submissions(class_dir)
     with sweep_lock(out_dir):
         teams = _read_teams(folders)
