@@ -325,7 +325,7 @@ def main() -> None:
     print(f"crosstalk: {bad} of {checked} ROS runs held a command of another team")
     listing = subprocess.run(["ps", "-eo", "pid,ppid,stat,cmd"], capture_output=True,
                              text=True).stdout.splitlines()[1:]
-    left = [line for line in listing if any(
+    left = [line for line in listing if int(line.split()[0]) != os.getpid() and any(
         w in line for w in ("rosmaster", "contest_node", "node.py", "scout.py", "bwrap",
                             "rosrun", str(base)))]
     print(f"processes left behind: {len(left)}" + "".join(f"\n  {x}" for x in left))

@@ -9,13 +9,8 @@ its own (``root/kobuki_ws``), the node (without ``add_dependencies``, as the cou
 template has it) in ``root/catkin_ws`` on top of it. ``catkin_unavailable_reason()``
 says why that cannot work here (``None`` when it can). Pure functions: tests import them.
 
-What Debian's catkin needs: no ``CMAKE_PREFIX_PATH`` and no sourced setup file (the
-ROS packages live under ``/usr``, which CMake searches anyway), but a Python that
-has ``catkin_pkg``. CMake's ``FindPythonInterp`` takes the first ``python3`` on
-``PATH``, which on a machine with pyenv is not Debian's, and the configure step then
-fails ("Make sure that you have installed catkin_pkg"); so ``catkin_make`` is given
-``-DPYTHON_EXECUTABLE`` of the interpreter it runs itself (its ``#!`` line,
-``/usr/bin/python3``).
+How Debian's catkin is driven (its Python, ``-DPYTHON_EXECUTABLE``): see
+:mod:`turtlescout.grade.catkin`, which this builds on.
 """
 
 from __future__ import annotations

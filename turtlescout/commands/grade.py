@@ -59,6 +59,10 @@ def register(sub: Subcommands) -> None:
                             "turtlescout, ROS for ROS submissions, and these paths)")
     grade.add_argument("--wall-limit", type=positive_float, default=None, metavar="S",
                        help="wall seconds one run may take (default: the time limit + 300)")
+    grade.add_argument("--governor", default="off", choices=("off", "scan", "strict"),
+                       help="turtlescout's speed governor for every team (default off: "
+                            "keeping the speed rules is the team's own job, as on the real "
+                            "robot; the referee counts violations)")
     grade.add_argument("--sandbox", default="auto", choices=SANDBOX_MODES,
                        help="contain submissions in the OS sandbox: auto (default), "
                             "require (an instructor's choice) or off")
@@ -141,7 +145,8 @@ def cmd_grade(args: argparse.Namespace) -> int:
                     args.submissions, args.out, arenas, seeds=seeds, contest=args.contest,
                     time_limit_s=args.time_limit or profile.rules.time_limit_s,
                     workers=args.workers or default_workers(), scheduler=args.scheduler,
-                    rubric=rubric, sandbox=args.sandbox, ros1_python=args.ros1_python,
+                    rubric=rubric, sandbox=args.sandbox, governor=args.governor,
+                    ros1_python=args.ros1_python,
                     ros2_python=args.ros2_python, wall_limit_s=args.wall_limit, hide=hide,
                     progress=progress, should_stop=stop)
         finally:

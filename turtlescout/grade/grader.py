@@ -121,6 +121,7 @@ def grade_class(
     scheduler: Any = None,
     rubric: Rubric | None = None,
     sandbox: str = "auto",
+    governor: str = "off",
     ros1_python: str | None = None,
     ros2_python: str | None = None,
     wall_limit_s: float | None = None,
@@ -133,6 +134,8 @@ def grade_class(
     ``progress(done, total, what)`` is called as builds and runs finish. ``hide``: more
     folders no submission may see (the worlds' folder). ``wall_limit_s``: one run's
     wall-clock limit (default: the time limit's wall time at 1x, plus 5 minutes).
+    ``governor``: turtlescout's speed governor for every team (default off: the speed
+    rules are the team's to keep, and the referee counts violations).
 
     Raises
     ------
@@ -173,7 +176,7 @@ def grade_class(
             others = [t.folder for t in teams if t is not team] + [
                 out_dir / BUILDS_FOLDER / t.slug for t in teams if t is not team]
             made = _jobs_for(team, arenas, seeds, contest, limit, wall, out_dir, sandbox,
-                             pythons, [*hidden_common, *others])
+                             governor, pythons, [*hidden_common, *others])
             if isinstance(made, tuple):  # it cannot play here: the team's row says why
                 team.build = Build(False, made[0], made[1], team.build.log)
                 continue
@@ -265,13 +268,13 @@ def _cached_build(team: Team, out_dir: Path, hidden: list[Path], sandbox: str) -
 
 
 def _jobs_for(team: Team, arenas: Sequence[Arena], seeds: Sequence[int], contest: str,
-              limit: float, wall: float, out_dir: Path, sandbox: str,
+              limit: float, wall: float, out_dir: Path, sandbox: str, governor: str,
               pythons: dict[str, str | None],
               hidden: list[Path]) -> list[GradeJob] | tuple[str, str]:
     """The team's jobs, or the status and reason why it cannot play here."""
     sub = team.submission
     assert sub is not None
-    common = ["--sandbox", sandbox, "--governor", "off"]
+    common = ["--sandbox", sandbox, "--governor", governor]
     env: dict[str, str] = dict(team.build.env)
     if sub.kind == "python":
         python = sys.executable

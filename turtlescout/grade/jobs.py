@@ -65,9 +65,15 @@ class GradeJob:
 
     @property
     def key(self) -> str:
-        """``team=SLUG@DIGEST ARENA-KEY seed=N contest=C time-limit=T``."""
-        return (f"team={self.slug}@{self.digest} {self.arena.key} seed={self.seed} "
-                f"contest={self.contest} time-limit={self.time_limit_s:g}")
+        """``team=SLUG@DIGEST ARENA-KEY seed=N contest=C time-limit=T`` (and
+        ``governor=G`` unless it is off)."""
+        key = (f"team={self.slug}@{self.digest} {self.arena.key} seed={self.seed} "
+               f"contest={self.contest} time-limit={self.time_limit_s:g}")
+        if "--governor" in self.argv:
+            governor = self.argv[self.argv.index("--governor") + 1]
+            if governor != "off":
+                key += f" governor={governor}"
+        return key
 
     @property
     def name(self) -> str:

@@ -187,11 +187,18 @@ def _cell(runs: list[dict[str, Any]], prefix: str) -> tuple[str, str]:
     return (f"<td class=cell data-sort='{sort}'>{'<br>'.join(lines)}<br>{links}</td>", sort)
 
 
+def world_name(label: str) -> str:
+    """A world's short name: a world file's name without its folder and suffix."""
+    path = Path(label)
+    return path.stem if path.suffix in (".yaml", ".yml", ".world", ".sdf") else label
+
+
 def leaderboard_html(result: GradeResult) -> str:
     """The class's table: a row per team, a cell per world, sortable by any column."""
     worlds = result.worlds
     heads = ["rank", "team", "kind", "score", "mean coverage", "mean T95 (s)",
-             "violations (s)", "collisions", "map accuracy", "status", *worlds]
+             "violations (s)", "collisions", "map accuracy", "status",
+             *[world_name(w) for w in worlds]]
     rows = []
     for rank, t in enumerate(result.standings, 1):
         s = summary(t)
@@ -264,7 +271,8 @@ def team_page(result: GradeResult, team: TeamScore, rank: int) -> str:
         for r in team.runs:
             report = _report(r)
             parts.append(
-                "<tr>" + f"<td>{esc(str(r.get('world')))}</td><td class=num>{r.get('seed')}</td>"
+                "<tr>" + f"<td>{esc(world_name(str(r.get('world'))))}</td>"
+                f"<td class=num>{r.get('seed')}</td>"
                 f"<td class={'ok' if r.get('status') == 'ok' else 'bad'}>"
                 f"{esc(str(r.get('status')))}</td>"
                 + _num(r.get("coverage"), 100, "{:.1f}%") + _num(r.get("t95_s"), 1, "{:.0f}")
@@ -278,10 +286,13 @@ def team_page(result: GradeResult, team: TeamScore, rank: int) -> str:
         for r in failed:
             reason = str(r.get("reason") or r.get("error") or "")
             tail = str(r.get("stderr_tail") or "") or "(the run printed nothing on stderr)"
-            parts.append(f"<h3>{esc(str(r.get('world')))}, seed {r.get('seed')}: "
+            traceback = _tail_of(result.out_dir / str(r.get("run", "")) / "traceback.txt")
+            parts.append(f"<h3>{esc(world_name(str(r.get('world'))))}, seed {r.get('seed')}: "
                          f"<span class=bad>{esc(str(r.get('status')))}</span></h3>"
                          f"<p>First error: {esc(reason)}</p>"
                          f"<p>Last {LOG_LINES} lines of stderr"
                          + (f" (<a href='../{esc(str(r['log']), quote=True)}'>whole log</a>)"
-                            if r.get("log") else "") + f":</p><pre>{esc(tail)}</pre>")
+                            if r.get("log") else "") + f":</p><pre>{esc(tail)}</pre>"
+                         + (f"<p>Its traceback:</p><pre>{esc(traceback)}</pre>" if traceback
+                            and r.get("run") else ""))
     return _page(f"{team.team}: grading", "".join(parts))
