@@ -155,8 +155,11 @@ def grade_class(
     folders = find_submissions(class_dir)
     with sweep_lock(out_dir):
         teams = _read_teams(folders)
-        hidden_common = [out_dir / RUNS_FOLDER, out_dir / WORLDS_FOLDER, out_dir / LOGS_FOLDER,
-                         out_dir / RESULTS_FILE, *[Path(h).absolute() for h in hide]]
+        # Everything of the grading but the builds (each team's own is shown to it).
+        hidden_common = list(dict.fromkeys([
+            out_dir / RUNS_FOLDER, out_dir / WORLDS_FOLDER, out_dir / LOGS_FOLDER,
+            out_dir / RESULTS_FILE, *(p for p in out_dir.iterdir() if p.name != BUILDS_FOLDER),
+            *[Path(h).absolute() for h in hide]]))
         total_builds = sum(t.submission is not None for t in teams)
         done = 0
         for team in teams:
