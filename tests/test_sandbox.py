@@ -535,3 +535,27 @@ def test_a_nodes_virtual_environment_is_in_its_view(tmp_path):
     (venv / "bin" / "python").write_text("")
     paths = node_paths([str(venv / "bin" / "python"), "node.py"], {"PATH": "/usr/bin"})
     assert venv in paths  # its site-packages: a venv under /tmp is hidden otherwise
+
+
+def test_a_writable_folder_is_the_only_place_it_writes(tmp_path, contained):
+    from turtlescout.sandbox.bwrap import as_root
+
+    ws, secret = tmp_path / "out" / "builds" / "ws", tmp_path / "out" / "results.jsonl"
+    ws.mkdir(parents=True)
+    secret.write_text("other teams' scores\n")
+    if as_root():
+        os.chown(ws, sandbox.NOBODY, sandbox.NOBODY)
+    code = ("import sys; open(sys.argv[1] + '/made', 'w').write('ok')\n"
+            "try:\n    print(open(sys.argv[2]).read() or 'empty')\n"
+            "except OSError as e:\n    print(type(e).__name__)\n"
+            "try:\n    open(sys.argv[3] + '/x', 'w')\nexcept OSError as e:\n"
+            "    print(type(e).__name__)\n")
+    proc = spawn([sys.executable, "-c", code, str(ws), str(secret), str(tmp_path)],
+                 mode="require", host_fs=True, writable=[ws], hidden=[secret],
+                 stdout=subprocess.PIPE)
+    out, _ = proc.communicate(timeout=60)
+    assert (ws / "made").read_text() == "ok"
+    read, wrote = out.decode().split()
+    assert read in ("empty", "PermissionError", "FileNotFoundError")  # hidden, never read
+    assert wrote in ("PermissionError", "OSError")  # the rest is read-only
+    assert not (tmp_path / "x").exists()

@@ -133,7 +133,7 @@ def spawn(argv: list[str], *, mode: str = "auto", pass_fds: Sequence[int] = (),
         As :class:`subprocess.Popen`'s (default: this process's).
     writable : sequence of Path
         Folders it may write, at the same paths (a build's workspace; as root the
-        sandbox's uid 65534 must own them), even inside ``hidden``.
+        sandbox's uid 65534 must own them). A hidden folder hides them too.
 
     Returns
     -------

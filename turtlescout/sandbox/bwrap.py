@@ -76,7 +76,7 @@ def command(argv: Sequence[str], *, host_fs: bool, network: bool,
     """The ``bwrap ...`` command that runs ``argv`` in a sandbox.
 
     ``fds``: extra bwrap options with file descriptors (``--info-fd N``, ``--seccomp N``);
-    ``writable``: folders bound read-write (a build's workspace), after the hiding.
+    ``writable``: folders bound read-write (a build's workspace); never inside ``hidden``.
     """
     args = [bwrap_path() or "bwrap", "--unshare-pid", "--unshare-ipc", "--unshare-uts",
             "--unshare-cgroup-try", "--hostname", HOSTNAME, "--new-session",
@@ -103,6 +103,8 @@ def command(argv: Sequence[str], *, host_fs: bool, network: bool,
              "--perms", "1777", *size, "--tmpfs", "/dev/shm"]
     binds = _outermost(binds)
     args += _bind_args(binds, host_fs, private)
+    # before the hiding, which would make the folders on their way unreadable to uid 65534
+    args += _bind_args([Path(p).absolute() for p in writable], host_fs, private, "--bind")
     for hide in hidden:  # last: over anything bound above
         target = Path(hide).absolute()
         if not host_fs and not any(target.is_relative_to(b) for b in binds):
@@ -111,7 +113,6 @@ def command(argv: Sequence[str], *, host_fs: bool, network: bool,
             args += ["--tmpfs", str(target)]
         elif target.exists():
             args += ["--ro-bind", "/dev/null", str(target)]
-    args += _bind_args([Path(p).absolute() for p in writable], host_fs, private, "--bind")
     return [*args, "--chdir", "/tmp", *fds, "--", *argv]
 
 
