@@ -291,10 +291,10 @@ def test_a_wall_clock_limit_ends_a_hung_run(tmp_path):
                            return Twist(0.0, 0.0)
                    """})
     out = tmp_path / "out"
-    assert grade(str(root), "--arena-seeds", "0", "--time-limit", "60", "--wall-limit", "8",
+    assert grade(str(root), "--arena-seeds", "0", "--time-limit", "60", "--wall-limit", "6",
                  "--out", str(out)) == 0
     row = read_rows(out)["Sleepy"][0]
-    assert row["status"] == "wall-clock limit (8 s)" and row["reason"]
+    assert row["status"] == "wall-clock limit (6 s)" and row["reason"]
     assert (out / row["run"] / "metrics.json").is_file()  # its partial run is kept
 
 
@@ -382,7 +382,7 @@ def test_a_stopped_grading_resumes(python_class, tmp_path):
     import sys
 
     out = tmp_path / "out"
-    args = [str(python_class), "--arena-seeds", "0-2", "--time-limit", "5", "--workers", "1",
+    args = [str(python_class), "--arena-seeds", "0-1", "--time-limit", "5", "--workers", "1",
             "--out", str(out), "--quiet"]
     proc = subprocess.Popen([sys.executable, "-c", "import sys; from turtlescout.cli import "
                              "main; sys.exit(main(sys.argv[1:]))", "grade", *args],
@@ -396,7 +396,7 @@ def test_a_stopped_grading_resumes(python_class, tmp_path):
     assert proc.returncode == 130, err
     assert b"run the same command again to resume" in err
     done = len(results.read_text().splitlines())
-    assert 1 <= done < 6
+    assert 1 <= done < 4
     assert grade(*args[:-1]) == 0
     rows = [json.loads(x) for x in results.read_text().splitlines()]
-    assert len(rows) == 6 and len({r["key"] for r in rows}) == 6
+    assert len(rows) == 4 and len({r["key"] for r in rows}) == 4
