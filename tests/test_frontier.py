@@ -363,3 +363,45 @@ def test_a_look_counts_what_it_reveals_from_its_own_start():
     assert isinstance(look, LookData)
     assert look.known == np.count_nonzero(data != OccupancyGrid.UNKNOWN)
     assert look.turn.spun == 0.0 and not look.turn.done
+
+
+def _ray_gains_by_definition(grid, x, y, min_range, max_range, n_rays=72, step=0.1,
+                             beyond_known=1.0):
+    """ray_gains as its docstring says it, one sample at a time: a ray stops at the first
+    cell within one cell of an occupied one (or off the grid); each unknown sample
+    within ``beyond_known`` of the known map's bounding box counts r dr dtheta."""
+    data, res = grid.data, grid.resolution
+    h, w = data.shape
+    occupied = ndimage.binary_dilation(data == 100, structure=np.ones((3, 3), bool))
+    known = np.argwhere(data != -1)
+    m = int(beyond_known / res)
+    lo, hi = known.min(axis=0) - m, known.max(axis=0) + m
+    out = np.zeros((len(x), n_rays))
+    for k, (px, py) in enumerate(zip(x, y, strict=True)):
+        i0 = int(math.floor((py - grid.origin_y) / res))
+        j0 = int(math.floor((px - grid.origin_x) / res))
+        for ray in range(n_rays):
+            theta = ray * 2 * math.pi / n_rays
+            for r in np.arange(step, max_range + 1e-9, step):
+                i = i0 + int(np.round(math.sin(theta) * r / res))
+                j = j0 + int(np.round(math.cos(theta) * r / res))
+                if not (0 <= i < h and 0 <= j < w) or occupied[i, j]:
+                    break
+                inside = lo[0] <= i <= hi[0] and lo[1] <= j <= hi[1]
+                if data[i, j] == -1 and inside and r >= min_range:
+                    out[k, ray] += r * step * 2 * math.pi / n_rays
+    return out
+
+
+def test_ray_gains_follow_their_definition():
+    rng = np.random.default_rng(5)
+    for _ in range(4):
+        data = np.full((90, 70), -1, dtype=np.int8)
+        data[20:60, 15:50] = 0
+        data[rng.integers(0, 90, 40), rng.integers(0, 70, 40)] = 100
+        g = grid_of(data)
+        x = g.origin_x + rng.uniform(0.8, 2.4, 6)
+        y = g.origin_y + rng.uniform(1.1, 2.9, 6)
+        fast = ray_gains(g, x, y, min_range=0.45, max_range=4.0)
+        assert fast.sum() > 1.0 and (fast == 0).any()  # rays that see, and rays blocked
+        assert np.allclose(fast, _ray_gains_by_definition(g, x, y, 0.45, 4.0), atol=1e-12)
