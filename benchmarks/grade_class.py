@@ -44,6 +44,7 @@ import yaml
 
 from turtlescout.bench.jobs import world_file_arenas
 from turtlescout.grade.grader import grade_class
+from turtlescout.grade.jobs import CLI
 from turtlescout.world.files import world_to_dict
 from turtlescout.world.generator import generate_arena
 
@@ -52,7 +53,6 @@ NODE_SOURCE = ROOT / "tests" / "ros_nodes" / "contest_node"
 RCLPY_SOURCE = ROOT / "tests" / "ros_nodes" / "rclpy_node.py"
 FAMILIES = ("classic", "corridors", "cluttered", "lowwall-heavy", "practice-2026")
 MARKER = "turtlescout-grade-class-bench"
-CLI = "import sys; from turtlescout.cli import main; sys.exit(main(sys.argv[1:]))"
 
 PYTHON_TEAMS = {
     "frontier_team": ("Frontier Five", "from turtlescout.robot.controllers.frontier import "
@@ -252,9 +252,9 @@ def overhead(out: Path, worlds: Path, pairs: int) -> list[tuple[float, float]]:
             arena = world_file_arenas([str(world)])[0]
             job = GradeJob(row["team"], "frontier_team", "python", "overhead", arena, 0,
                            row["contest"], row["time_limit_s"], sys.executable,
-                           ("run", "--sandbox", "auto", "--governor", "off", "--controller",
-                            "explorer:Explorer"), str(out.parent / "class" / "frontier_team"),
-                           (), 3600.0, str(out.parent / "overhead"))
+                           ("run", "--sandbox", "auto", "--controller", "explorer:Explorer"),
+                           str(out.parent / "class" / "frontier_team"), (), 3600.0,
+                           str(out.parent / "overhead"))
             jobs.append((job, world))
     found = []
     for job, world in jobs:

@@ -400,3 +400,14 @@ def test_a_stopped_grading_resumes(python_class, tmp_path):
     assert grade(*args[:-1]) == 0
     rows = [json.loads(x) for x in results.read_text().splitlines()]
     assert len(rows) == 4 and len({r["key"] for r in rows}) == 4
+
+
+def test_a_job_key_names_a_governor_other_than_off():
+    from turtlescout.bench.jobs import generated_arena
+    from turtlescout.grade.jobs import GradeJob
+
+    job = GradeJob("T", "t", "python", "abc", generated_arena(0), 1, "mie443-2021", 60.0,
+                   "python3", ("run", "--controller", "m:C"), ".")
+    assert job.key == "team=t@abc arena-seed=0 seed=1 contest=mie443-2021 time-limit=60"
+    strict = GradeJob(**{**job.__dict__, "governor": "strict"})
+    assert strict.key == job.key + " governor=strict" and strict.name != job.name

@@ -19,7 +19,7 @@ import shutil
 import subprocess
 import sys
 from collections.abc import Callable, Sequence
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 from typing import Any
 
@@ -162,12 +162,15 @@ def grade_class(
             *[Path(h).absolute() for h in hide]]))
         total_builds = sum(t.submission is not None for t in teams)
         done = 0
+
+        def hidden_from(team: Team) -> list[Path]:  # the grading's files, the other teams'
+            return [*hidden_common, *(p for t in teams if t is not team
+                                      for p in (t.folder, out_dir / BUILDS_FOLDER / t.slug))]
+
         for team in teams:
             if team.submission is None:
                 continue
-            others = [t.folder for t in teams if t is not team] + [
-                out_dir / BUILDS_FOLDER / t.slug for t in teams if t is not team]
-            team.build = _cached_build(team, out_dir, [*hidden_common, *others], sandbox)
+            team.build = _cached_build(team, out_dir, hidden_from(team), sandbox)
             done += 1
             if progress:
                 progress(done, total_builds, f"built {team.team_name}: {team.build.status}")
@@ -176,10 +179,8 @@ def grade_class(
         for team in teams:
             if team.submission is None or not team.build.ok:
                 continue
-            others = [t.folder for t in teams if t is not team] + [
-                out_dir / BUILDS_FOLDER / t.slug for t in teams if t is not team]
             made = _jobs_for(team, arenas, seeds, contest, limit, wall, out_dir, sandbox,
-                             governor, pythons, [*hidden_common, *others])
+                             governor, pythons, hidden_from(team))
             if isinstance(made, tuple):  # it cannot play here: the team's row says why
                 team.build = Build(False, made[0], made[1], team.build.log)
                 continue
@@ -239,8 +240,6 @@ def _read_teams(folders: Sequence[Path]) -> list[Team]:
             slug, n = f"{base}-{n}", n + 1
         slugs.add(slug)
         if sub is not None and slug != sub.slug:
-            from dataclasses import replace
-
             sub = replace(sub, slug=slug)
         names = [t.team_name for t in teams]
         name = sub.team if sub else folder.name
@@ -277,7 +276,7 @@ def _jobs_for(team: Team, arenas: Sequence[Arena], seeds: Sequence[int], contest
     """The team's jobs, or the status and reason why it cannot play here."""
     sub = team.submission
     assert sub is not None
-    common = ["--sandbox", sandbox, "--governor", governor]
+    common = ["--sandbox", sandbox]
     env: dict[str, str] = dict(team.build.env)
     if sub.kind == "python":
         python = sys.executable
@@ -319,7 +318,7 @@ def _jobs_for(team: Team, arenas: Sequence[Arena], seeds: Sequence[int], contest
             return "grader-error", "rosrun not found on PATH (apt-get install rosbash)"
     return [GradeJob(team.team_name, team.slug, sub.kind, team.digest, arena, seed, contest,
                      limit, python, tuple(argv), str(sub.folder), tuple(sorted(env.items())),
-                     wall, str(out_dir))
+                     wall, str(out_dir), governor)
             for arena in arenas for seed in seeds]
 
 

@@ -42,8 +42,8 @@ class GradeJob:
     """One run of a team's submission (see the module docstring).
 
     ``argv`` is the player's command line after ``turtlescout`` (``run ...`` or ``ros sim
-    ... --``, the node last) without the world, seed and output options, which the job
-    adds; ``python`` the interpreter that runs it (a ROS node's bridge needs rospy or
+    ... --``, the node last) without the world, seed, governor and output options, which
+    the job adds; ``python`` the interpreter that runs it (a ROS node's bridge needs rospy or
     rclpy); ``env`` what it adds to the environment; ``cwd`` its working folder (the
     submission's).
     """
@@ -62,6 +62,7 @@ class GradeJob:
     env: tuple[tuple[str, str], ...] = ()
     wall_limit_s: float = 600.0
     out_dir: str = ""
+    governor: str = "off"
 
     @property
     def key(self) -> str:
@@ -69,11 +70,7 @@ class GradeJob:
         ``governor=G`` unless it is off)."""
         key = (f"team={self.slug}@{self.digest} {self.arena.key} seed={self.seed} "
                f"contest={self.contest} time-limit={self.time_limit_s:g}")
-        if "--governor" in self.argv:
-            governor = self.argv[self.argv.index("--governor") + 1]
-            if governor != "off":
-                key += f" governor={governor}"
-        return key
+        return key if self.governor == "off" else f"{key} governor={self.governor}"
 
     @property
     def name(self) -> str:
@@ -120,7 +117,7 @@ class GradeJob:
         verb, node = _split_node(self.argv)
         command = [self.python, "-c", CLI, *verb, *where, "--seed", str(self.seed),
                    "--contest", self.contest, "--time-limit", f"{self.time_limit_s:g}",
-                   "--out", str(run_dir), "--quiet", *node]
+                   "--governor", self.governor, "--out", str(run_dir), "--quiet", *node]
         started = time.monotonic()
         with log.open("wb") as err:
             proc = subprocess.Popen(command, cwd=self.cwd, env={**os.environ, **dict(self.env)},

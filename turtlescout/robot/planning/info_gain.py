@@ -89,10 +89,9 @@ def ray_gains(
     # it nothing counts, and a ray never comes back into a rectangle it has left, so
     # there everything may block; rays stop at their first blocking sample.
     counted = i0 < i1 and j0 < j1
-    ra, rb = min([*([i0] if counted else []), *row.tolist()] or [0]), max(
-        [*([i1] if counted else []), *(row + 1).tolist()] or [1])
-    ca, cb = min([*([j0] if counted else []), *col.tolist()] or [0]), max(
-        [*([j1] if counted else []), *(col + 1).tolist()] or [1])
+    rows = [*row.tolist(), *((i0, i1 - 1) if counted else ())] or [0]
+    cols = [*col.tolist(), *((j0, j1 - 1) if counted else ())] or [0]
+    ra, rb, ca, cb = min(rows), max(rows) + 1, min(cols), max(cols) + 1
     edge = int(math.ceil(step / res)) + 2
     stride = cb - ca + 2 * edge
     offsets, area = _ray_plan(n_rays, step, max_range, res, stride, min_range)
