@@ -491,7 +491,7 @@ SLOW_TESTS = {
 
 
 def pytest_collection_modifyitems(config, items):
-    """Mark the tests of SLOW_FILES and SLOW_TESTS ``slow``."""
+    """Mark the tests of SLOW_FILES and SLOW_TESTS ``slow``, and put their files first."""
     for item in items:
         if not item.path.is_relative_to(TESTS):
             continue
@@ -499,3 +499,12 @@ def pytest_collection_modifyitems(config, items):
         name = getattr(item, "originalname", item.name)
         if where.startswith(SLOW_FILES) or name in SLOW_TESTS.get(where, ()):
             item.add_marker(pytest.mark.slow)
+    # SLOW_FILES first, then the other files with slow tests: the workers (``-n 2 --dist
+    # loadfile``) take files in this order, and a long file left for last keeps one worker
+    # busy alone.
+    def order(item: pytest.Item) -> tuple[bool, bool]:
+        where = item.path.relative_to(TESTS).as_posix() if item.path.is_relative_to(TESTS) else ""
+        return not where.startswith(SLOW_FILES), item.path not in long_files
+
+    long_files = {item.path for item in items if item.get_closest_marker("slow")}
+    items.sort(key=order)

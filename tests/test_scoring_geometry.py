@@ -207,7 +207,7 @@ def test_a_thin_wall_stops_every_ray_that_meets_it(thickness, deg, offset, side)
     # Entry distance of each ray into the wall's footprint (slab test in its frame).
     ox, oy = c * (px - wall.x) + s * (py - wall.y), -s * (px - wall.x) + c * (py - wall.y)
     ux, uy = np.cos(angles - wall.yaw), np.sin(angles - wall.yaw)
-    with np.errstate(divide="ignore", invalid="ignore"):
+    with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         ax = np.sort(np.stack([(-2.0 - ox) / ux, (2.0 - ox) / ux]), axis=0)
         ay = np.sort(np.stack([(-thickness / 2 - oy) / uy, (thickness / 2 - oy) / uy]), axis=0)
     t_in, t_out = np.maximum(ax[0], ay[0]), np.minimum(ax[1], ay[1])
