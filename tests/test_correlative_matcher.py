@@ -12,6 +12,7 @@ from turtlescout.robot.mapping.correlative_matcher import (
     ResponseGrid,
     _coarse,
     _penalties,
+    _window_sums,
     match_scan,
     score_poses,
 )
@@ -35,6 +36,22 @@ def transformed(points: np.ndarray, pose: np.ndarray) -> np.ndarray:
     c, s = math.cos(pose[2]), math.sin(pose[2])
     d = points - pose[:2]
     return np.column_stack([c * d[:, 0] + s * d[:, 1], -s * d[:, 0] + c * d[:, 1]])
+
+
+@pytest.mark.parametrize("lead, shape, step", [((), (4, 3), 2), ((3,), (2, 5), 1),
+                                               ((2, 2), (3, 3), 3)])
+def test_window_sums_are_their_definition(lead, shape, step):
+    rng = np.random.default_rng(5)
+    table = rng.integers(0, 101, (40, 50)).astype(np.uint8)
+    rows = rng.integers(0, 40 - step * (shape[0] - 1), (*lead, 30))
+    cols = rng.integers(0, 50 - step * (shape[1] - 1), (*lead, 30))
+    got = _window_sums(table, rows, cols, shape, step)
+    assert got.shape == (*lead, *shape) and got.dtype == np.int32
+    for index in np.ndindex(*lead, *shape):
+        *k, a, b = index
+        want = sum(int(table[r + step * a, c + step * b])
+                   for r, c in zip(rows[tuple(k)], cols[tuple(k)], strict=True))
+        assert got[index] == want
 
 
 def test_the_grid_is_karto_s_max_combined_square_kernel():

@@ -43,7 +43,7 @@ from turtlescout.robot.capabilities import (
     Profiled,
     ReportsExploration,
     StartsAhead,
-    status_of,
+    status_reader,
 )
 from turtlescout.robot.controllers.base import Controller, ControllerInfo
 from turtlescout.robot.mapping.base import Mapper, is_users
@@ -118,6 +118,7 @@ class Contest:
         profile = mapper.profile if isinstance(mapper, Profiled) else None
         rec.mapper_profile = profile if isinstance(profile, str) else None
         self.controller = controller
+        self._status = status_reader(controller)
         self.progress = progress
         self.watchers = ObserverGroup(list(observers))
         self.steps_left = int(round(config.time_limit_s / self.period_s))
@@ -200,7 +201,7 @@ class Contest:
         bumps = self.referee.bumps
         if self.watchers.observers:  # (the frame, and the controller's status, only if watched)
             self.watchers.on_step(
-                StepFrame(now, truth, obs, cmd, status_of(self.controller), coverage,
+                StepFrame(now, truth, obs, cmd, self._status(), coverage,
                           tuple(bumps[self._bumps_seen:]))
             )
         self._bumps_seen = len(bumps)

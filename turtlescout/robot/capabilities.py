@@ -22,6 +22,7 @@ protocol               member                         used for
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from enum import Enum
 from typing import Any, Protocol, runtime_checkable
 
@@ -112,11 +113,27 @@ def label_of(part: object) -> str | None:
 def status_of(part: object) -> str | None:
     """What ``part`` says it is doing: its ``status``, else its ``state`` (an enum's
     value), else None."""
-    value = None
-    if isinstance(part, ReportsStatus):
-        value = part.status
-    if value is None and isinstance(part, StateMachine):
-        value = part.state
-    if value is None:
-        return None
-    return str(value.value if isinstance(value, Enum) else value)
+    return status_reader(part)()
+
+
+def status_reader(part: object) -> Callable[[], str | None]:
+    """A function giving :func:`status_of` ``part``, its capabilities asked once (the
+    contest reads the status every control step)."""
+    reports = part if isinstance(part, ReportsStatus) else None
+    machine = part if isinstance(part, StateMachine) else None
+    if reports is None and machine is None:
+        return _no_status
+
+    def read() -> str | None:
+        value = reports.status if reports is not None else None
+        if value is None and machine is not None:
+            value = machine.state
+        if value is None:
+            return None
+        return str(value.value if isinstance(value, Enum) else value)
+
+    return read
+
+
+def _no_status() -> None:
+    return None

@@ -58,7 +58,6 @@ from dataclasses import dataclass
 
 import numba
 import numpy as np
-from numpy.lib.stride_tricks import as_strided
 
 __all__ = ["BLOCK", "MAX_VARIANCE", "Match", "MatcherParams", "ResponseGrid", "match_scan",
            "score_poses"]
@@ -189,14 +188,15 @@ class ResponseGrid:
         covering them, the smear kernel and ``margin`` (m) more on every side."""
         if not resolution > 0 or not smear_deviation > 0:
             raise ValueError("resolution and smear_deviation must be positive")
-        pts = np.asarray(points, dtype=float).reshape(-1, 2)
-        pts = pts[np.isfinite(pts).all(axis=1)]
+        pts = _finite(points)
         half = int(round(2.0 * smear_deviation / resolution))  # Karto's GetHalfKernelSize
         if len(pts) == 0:
             return cls(np.zeros((1, 1), np.uint8), (0.0, 0.0), resolution)
         border = max(float(margin), 0.0) + (half + 1) * resolution
-        lo = pts.min(axis=0) - border
-        cols, rows = np.ceil((pts.max(axis=0) + border - lo) / resolution).astype(int) + 1
+        # (per column: numpy reduces an (M, 2) array along axis 0 many times slower)
+        lo = np.array([pts[:, 0].min(), pts[:, 1].min()]) - border
+        top = np.array([pts[:, 0].max(), pts[:, 1].max()])
+        cols, rows = np.ceil((top + border - lo) / resolution).astype(int) + 1
         cells = np.floor((pts - lo) / resolution).astype(np.int64)
         flat = np.unique(cells[:, 1] * cols + cells[:, 0])
         levels = np.zeros((rows, cols), np.uint8)
@@ -298,13 +298,26 @@ def _place(grid: ResponseGrid, points: np.ndarray, centre: np.ndarray, angles: n
 def _window_sums(table: np.ndarray, rows: np.ndarray, cols: np.ndarray,
                  shape: tuple[int, int], step: int) -> np.ndarray:
     """``Σ_p table[rows[..., p] + step a, cols[..., p] + step b]`` for ``0 <= a < shape[0]``,
-    ``0 <= b < shape[1]``: shape ``rows.shape[:-1] + shape``, one strided window
-    gathered per point (numpy's cost is mostly per window: make them large)."""
-    r, c = table.strides
-    span_r, span_c = step * (shape[0] - 1), step * (shape[1] - 1)
-    view = as_strided(table, shape=(table.shape[0] - span_r, table.shape[1] - span_c, *shape),
-                      strides=(r, c, step * r, step * c), writeable=False)
-    return view[rows, cols].sum(axis=-3, dtype=np.int32)
+    ``0 <= b < shape[1]``: shape ``rows.shape[:-1] + shape`` (int32, so exact in any
+    order). Every read must lie inside ``table``."""
+    lead = rows.shape[:-1]
+    out = np.zeros((math.prod(lead), *shape), np.int32)
+    _add_windows(table, rows.reshape(-1, rows.shape[-1]), cols.reshape(-1, cols.shape[-1]),
+                 step, out)
+    return out.reshape(*lead, *shape)
+
+
+@numba.njit(cache=True)
+def _add_windows(table, rows, cols, step, out):  # pragma: no cover - compiled
+    """Add ``table[rows[k, p] + step a, cols[k, p] + step b]`` to ``out[k, a, b]``."""
+    height, width = out.shape[1], out.shape[2]
+    for k in range(rows.shape[0]):
+        for p in range(rows.shape[1]):
+            r0, c0 = rows[k, p], cols[k, p]
+            for a in range(height):
+                row = table[r0 + step * a]
+                for b in range(width):
+                    out[k, a, b] += row[c0 + step * b]
 
 
 def _penalty(d2: np.ndarray, params: MatcherParams, angle: bool) -> np.ndarray:
@@ -334,7 +347,7 @@ def score_poses(grid: ResponseGrid, points: np.ndarray, poses: np.ndarray) -> np
 
 def _finite(points: np.ndarray) -> np.ndarray:
     pts = np.asarray(points, dtype=float).reshape(-1, 2)
-    return pts[np.isfinite(pts).all(axis=1)]
+    return pts[np.isfinite(pts[:, 0]) & np.isfinite(pts[:, 1])]
 
 
 # -- the two stages --------------------------------------------------------------------
@@ -368,16 +381,24 @@ class _Stage:
         return xy, math.atan2(np.sin(th).mean(), np.cos(th).mean())
 
 
-def _penalties(stage_centre: np.ndarray, offsets: np.ndarray, angles: np.ndarray,
-               prior: np.ndarray, params: MatcherParams) -> np.ndarray:
-    """The product of both penalties for every candidate, ``(angles, n, n)``."""
+def _penalty_factors(stage_centre: np.ndarray, offsets: np.ndarray, angles: np.ndarray,
+                     prior: np.ndarray, params: MatcherParams) -> tuple[np.ndarray, np.ndarray]:
+    """Both penalties: the angle's ``(angles,)`` and the distance's ``(n, n)``, all
+    positive; a candidate's penalty is their product."""
     if not params.penalize:
-        return np.ones((len(angles), len(offsets), len(offsets)))
+        return np.ones(len(angles)), np.ones((len(offsets), len(offsets)))
     d = stage_centre - prior[:2]
     dx = d[0] + offsets * params.search_resolution
     dy = d[1] + offsets * params.search_resolution
     dist = _penalty(dy[:, None] ** 2 + dx[None, :] ** 2, params, angle=False)
-    return _penalty(angles**2, params, angle=True)[:, None, None] * dist[None]
+    return _penalty(angles**2, params, angle=True), dist
+
+
+def _penalties(stage_centre: np.ndarray, offsets: np.ndarray, angles: np.ndarray,
+               prior: np.ndarray, params: MatcherParams) -> np.ndarray:
+    """The product of both penalties for every candidate, ``(angles, n, n)``."""
+    angle, dist = _penalty_factors(stage_centre, offsets, angles, prior, params)
+    return angle[:, None, None] * dist[None]
 
 
 def _coarse(grid: ResponseGrid, points: np.ndarray, prior: np.ndarray,
@@ -396,10 +417,14 @@ def _coarse(grid: ResponseGrid, points: np.ndarray, prior: np.ndarray,
     table = grid.padded(pad)
     denominator = OCCUPIED * placed.count
 
-    penalties = _penalties(prior[:2], offsets, angles, prior, params)
-    penalties[:, n:, :] = 0.0  # the padding translations never win
-    penalties[:, :, n:] = 0.0
-    block_penalty = penalties.reshape(n_angles, blocks, BLOCK, blocks, BLOCK).max(axis=(2, 4))
+    angle_penalty, dist_penalty = _penalty_factors(prior[:2], offsets, angles, prior, params)
+    dist_penalty[n:, :] = 0.0  # the padding translations never win
+    dist_penalty[:, n:] = 0.0
+    penalties = angle_penalty[:, None, None] * dist_penalty[None]
+    # A block's largest penalty: the angle's times the distance's largest (rounding keeps
+    # the order of products with one positive factor, so this is the max of the products).
+    block_penalty = angle_penalty[:, None, None] * dist_penalty.reshape(
+        blocks, BLOCK, blocks, BLOCK).max(axis=(1, 3))[None]
     pooled = grid.pooled(pad, COARSE_STEP, BLOCK)
     bounds = _window_sums(pooled, placed.rows + reach[0], placed.cols + reach[0],
                           (blocks, blocks), COARSE_STEP * BLOCK) / denominator * block_penalty

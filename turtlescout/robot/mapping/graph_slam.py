@@ -248,7 +248,9 @@ class GraphSlamMapper:
         x = spec.offset_x + r * np.cos(a)
         y = r * np.sin(a)
         cells = np.floor(np.column_stack([x, y]) / self.params.resolution).astype(np.int64)
-        _, first = np.unique(cells, axis=0, return_index=True)
+        i, j = cells[:, 0] - cells[:, 0].min(), cells[:, 1] - cells[:, 1].min()
+        # each cell's first beam (one key a cell: unique(axis=0) is many times slower)
+        _, first = np.unique(i * (int(j.max()) + 1) + j, return_index=True)
         keep = np.sort(first)
         return np.column_stack([x[keep], y[keep]])
 
