@@ -52,6 +52,8 @@ def test_window_sums_are_their_definition(lead, shape, step):
         want = sum(int(table[r + step * a, c + step * b])
                    for r, c in zip(rows[tuple(k)], cols[tuple(k)], strict=True))
         assert got[index] == want
+    with pytest.raises(IndexError):
+        _window_sums(table, rows + 40, cols, shape, step)
 
 
 def test_the_grid_is_karto_s_max_combined_square_kernel():

@@ -377,6 +377,20 @@ def test_hostile_names_and_folders_cost_nothing(tmp_path):
     assert _cell_text("-1.5") == "-1.5" and _cell_text("Team 7") == "Team 7"
 
 
+def test_a_team_s_modules_never_stand_in_for_the_grader_s(tmp_path):
+    # yaml/ and numpy.py beside the controller: the referee's process imports both
+    marker = tmp_path / "shadowed"
+    shadow = f"open({str(marker)!r}, 'a').write(__name__ + '\\n')\n"
+    root = tmp_path / "class"
+    submission(root, "shady", "team: Shady\nkind: python\ncontroller: explorer:Explorer\n",
+               {"explorer.py": GOOD, "yaml/__init__.py": shadow, "numpy.py": shadow})
+    out = tmp_path / "out"
+    assert grade(str(root), "--arena-seeds", "0", "--time-limit", "5", "--workers", "1",
+                 "--out", str(out)) == 0
+    assert [r["status"] for r in read_rows(out)["Shady"]] == ["ok"]
+    assert not marker.exists()
+
+
 def test_a_stopped_grading_resumes(python_class, tmp_path):
     import signal
     import sys

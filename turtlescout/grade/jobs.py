@@ -115,7 +115,9 @@ class GradeJob:
                 tmp.replace(world)
             where = ["--world", str(world)]
         verb, node = _split_node(self.argv)
-        command = [self.python, "-c", CLI, *verb, *where, "--seed", str(self.seed),
+        # -P: the submission's folder (the cwd) is not on the referee's sys.path, so a
+        # team's numpy.py or yaml/ can't stand in for the grader's own modules
+        command = [self.python, "-P", "-c", CLI, *verb, *where, "--seed", str(self.seed),
                    "--contest", self.contest, "--time-limit", f"{self.time_limit_s:g}",
                    "--governor", self.governor, "--out", str(run_dir), "--quiet", *node]
         started = time.monotonic()

@@ -299,8 +299,12 @@ def _window_sums(table: np.ndarray, rows: np.ndarray, cols: np.ndarray,
                  shape: tuple[int, int], step: int) -> np.ndarray:
     """``Σ_p table[rows[..., p] + step a, cols[..., p] + step b]`` for ``0 <= a < shape[0]``,
     ``0 <= b < shape[1]``: shape ``rows.shape[:-1] + shape`` (int32, so exact in any
-    order). Every read must lie inside ``table``."""
+    order). Every read must lie inside ``table`` (the compiled loop does not check)."""
     lead = rows.shape[:-1]
+    if rows.size and (rows.min() < 0 or cols.min() < 0
+                      or rows.max() + step * (shape[0] - 1) >= table.shape[0]
+                      or cols.max() + step * (shape[1] - 1) >= table.shape[1]):
+        raise IndexError("a window reads outside the table")
     out = np.zeros((math.prod(lead), *shape), np.int32)
     _add_windows(table, rows.reshape(-1, rows.shape[-1]), cols.reshape(-1, cols.shape[-1]),
                  step, out)
