@@ -8,6 +8,7 @@ import csv
 import json
 import os
 import subprocess
+import sys
 import textwrap
 import time
 from pathlib import Path
@@ -388,6 +389,23 @@ def test_a_team_s_modules_never_stand_in_for_the_grader_s(tmp_path):
     assert grade(str(root), "--arena-seeds", "0", "--time-limit", "5", "--workers", "1",
                  "--out", str(out)) == 0
     assert [r["status"] for r in read_rows(out)["Shady"]] == ["ok"]
+    assert not marker.exists()
+
+
+def test_a_workspace_s_pythonpath_reaches_the_node_not_the_referee(tmp_path):
+    from turtlescout.bench.jobs import generated_arena
+    from turtlescout.grade.jobs import GradeJob
+
+    # What a catkin workspace's setup.bash hands a ROS 1 node: its Python packages.
+    marker, packages = tmp_path / "shadowed", tmp_path / "devel" / "dist-packages"
+    (packages / "yaml").mkdir(parents=True)
+    (packages / "yaml" / "__init__.py").write_text(f"open({str(marker)!r}, 'w')\n")
+    folder = submission(tmp_path, "team", "team: T\nkind: python\ncontroller: e:Explorer\n",
+                        {"e.py": GOOD})
+    job = GradeJob("T", "t", "python", "abc", generated_arena(0), 0, "mie443-2021", 5.0,
+                   sys.executable, ("run", "--controller", "e:Explorer"), str(folder),
+                   (("PYTHONPATH", str(packages)),), out_dir=str(tmp_path / "out"))
+    assert job.run()["status"] == "ok"
     assert not marker.exists()
 
 

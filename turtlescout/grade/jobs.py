@@ -115,9 +115,13 @@ class GradeJob:
                 tmp.replace(world)
             where = ["--world", str(world)]
         verb, node = _split_node(self.argv)
-        # -P: the submission's folder (the cwd) is not on the referee's sys.path, so a
-        # team's numpy.py or yaml/ can't stand in for the grader's own modules
-        command = [self.python, "-P", "-c", CLI, *verb, *where, "--seed", str(self.seed),
+        # -E -P: the run's process (simulator, referee) takes neither the submission's
+        # folder (the cwd) nor its PYTHON* variables (a catkin workspace's PYTHONPATH) on
+        # its sys.path, so a team's numpy.py or yaml/ never stands in for the grader's own
+        # modules; the node gets them as before. The grader's own PYTHONPATH still holds.
+        trusted = [p for p in os.environ.get("PYTHONPATH", "").split(os.pathsep) if p]
+        script = f"import sys; sys.path[:0] = {trusted!r}; {CLI}"
+        command = [self.python, "-E", "-P", "-c", script, *verb, *where, "--seed", str(self.seed),
                    "--contest", self.contest, "--time-limit", f"{self.time_limit_s:g}",
                    "--governor", self.governor, "--out", str(run_dir), "--quiet", *node]
         started = time.monotonic()
