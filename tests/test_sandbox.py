@@ -200,6 +200,47 @@ def calls(names) -> str:
     return SYSCALLS.replace("sys.argv[1]", repr(json.dumps(numbers)))
 
 
+def test_a_filter_libseccomp_cannot_build_is_a_warning_or_one_line(monkeypatch, capsys):
+    sc = pytest.importorskip("pyseccomp")
+
+    def refuse(self, fd):
+        raise OSError(22, "Invalid argument")
+
+    monkeypatch.setattr(sc.SyscallFilter, "export_bpf", refuse)
+    monkeypatch.setattr(sandbox, "_warned", set())
+    sandbox.seccomp.program.cache_clear()
+    try:
+        if sandbox.bwrap.unusable_reason() is None:
+            assert sandbox.check_sandbox("auto") is True
+            assert "without a seccomp filter (libseccomp: [Errno 22] Invalid argument)" in (
+                capsys.readouterr().err)
+        with pytest.raises(InputError, match=r"^--sandbox require: user code cannot be "
+                                             r"contained \(.*\)$"):
+            sandbox.check_sandbox("require")
+    finally:
+        sandbox.seccomp.program.cache_clear()
+
+
+def test_a_kernel_without_kill_process_gets_a_thread_kill(monkeypatch):
+    sc = pytest.importorskip("pyseccomp")
+    set_attr = sc.SyscallFilter.set_attr
+    asked = []
+
+    def old_kernel(self, attr, value):
+        asked.append(value)
+        if attr == sc.Attr.ACT_BADARCH and value == sc.KILL_PROCESS:
+            raise OSError(22, "Invalid argument")
+        return set_attr(self, attr, value)
+
+    monkeypatch.setattr(sc.SyscallFilter, "set_attr", old_kernel)
+    sandbox.seccomp.program.cache_clear()
+    try:
+        assert sandbox.seccomp.program()
+        assert asked[:2] == [sc.KILL_PROCESS, sc.KILL]
+    finally:
+        sandbox.seccomp.program.cache_clear()
+
+
 def test_seccomp_denies_what_an_escape_needs(contained):
     assert inside(calls(DENIED)) == dict.fromkeys(DENIED, "EPERM")
     assert inside(calls(["clone3"])) == {"clone3": "ENOSYS"}  # so clone's flags are seen

@@ -50,7 +50,10 @@ def _filter() -> Any:  # a pyseccomp.SyscallFilter (pyseccomp has no type hints)
     except (ImportError, OSError) as exc:  # OSError: libseccomp.so.2 itself is missing
         raise SeccompUnavailable(f"pyseccomp: {exc}") from None
     f = sc.SyscallFilter(sc.ALLOW)
-    f.set_attr(sc.Attr.ACT_BADARCH, sc.KILL_PROCESS)
+    try:
+        f.set_attr(sc.Attr.ACT_BADARCH, sc.KILL_PROCESS)
+    except OSError:  # a kernel before 4.14 (or valgrind): kill the calling thread
+        f.set_attr(sc.Attr.ACT_BADARCH, sc.KILL)
     with contextlib.suppress(OSError, ValueError, RuntimeError):  # libseccomp < 2.5
         f.set_attr(sc.Attr.CTL_OPTIMIZE, 2)  # a binary tree: fewer checks per call
     deny = sc.ERRNO(errno.EPERM)
@@ -74,7 +77,7 @@ def program() -> bytes:
     Raises
     ------
     SeccompUnavailable
-        pyseccomp or libseccomp is missing.
+        pyseccomp or libseccomp is missing, or libseccomp cannot build the filter here.
     """
     return _export("export_bpf")
 
@@ -85,16 +88,19 @@ def text() -> str:
 
 
 def _export(method: str) -> bytes:
-    f = _filter()
-    fd = os.memfd_create("turtlescout-seccomp")
     try:
-        getattr(f, method)(_Fd(fd))
-        os.lseek(fd, 0, os.SEEK_SET)
-        chunks = []
-        while chunk := os.read(fd, 1 << 16):
-            chunks.append(chunk)
-    finally:
-        os.close(fd)
+        f = _filter()
+        fd = os.memfd_create("turtlescout-seccomp")
+        try:
+            getattr(f, method)(_Fd(fd))
+            os.lseek(fd, 0, os.SEEK_SET)
+            chunks = []
+            while chunk := os.read(fd, 1 << 16):
+                chunks.append(chunk)
+        finally:
+            os.close(fd)
+    except OSError as exc:  # libseccomp refused (EINVAL from a kernel it cannot probe)
+        raise SeccompUnavailable(f"libseccomp: {exc}") from None
     return b"".join(chunks)
 
 
