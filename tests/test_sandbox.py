@@ -316,6 +316,9 @@ def test_the_sandbox_dies_with_the_contest(contained):
         "time.sleep(3600)\n")], stdout=subprocess.PIPE, cwd=Path(__file__).parents[1])
     try:
         assert contest.stdout.readline() == b"left\n"
+        deadline = time.monotonic() + 10.0  # the grandchild names itself in its own time
+        while not survivors(name) and time.monotonic() < deadline:
+            time.sleep(0.05)
         assert survivors(name)
         contest.kill()  # SIGKILL: the contest has no say
         contest.wait(10)
