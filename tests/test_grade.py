@@ -392,7 +392,7 @@ def test_a_team_s_modules_never_stand_in_for_the_grader_s(tmp_path):
     assert not marker.exists()
 
 
-def test_a_workspace_s_pythonpath_reaches_the_node_not_the_referee(tmp_path):
+def test_a_workspace_s_pythonpath_never_reaches_the_referee(tmp_path):
     from turtlescout.bench.jobs import generated_arena
     from turtlescout.grade.jobs import GradeJob
 
@@ -411,7 +411,6 @@ def test_a_workspace_s_pythonpath_reaches_the_node_not_the_referee(tmp_path):
 
 def test_a_stopped_grading_resumes(python_class, tmp_path):
     import signal
-    import sys
 
     out = tmp_path / "out"
     args = [str(python_class), "--arena-seeds", "0-1", "--time-limit", "5", "--workers", "1",
