@@ -28,7 +28,6 @@ from pathlib import Path
 from turtlescout.rulebook import contest_profile
 
 CONTESTS = {"turtlebot4": "mie443-2026", "turtlebot2": "mie443-2021"}
-CLI = "import sys; from turtlescout.cli import main; sys.exit(main(sys.argv[1:]))\n"
 # Parts of the profile reported per simulated second: (label, function-name matcher)
 PARTS = (
     ("ray casting (sim/scan.py scan)", ("sim/scan.py", "scan")),
@@ -49,12 +48,10 @@ PARTS = (
 def run(contest: str, out: Path, profile: Path | None = None) -> dict:
     """One default run of ``contest`` in a fresh process; its metrics."""
     args = ["run", "--quiet", "--out", str(out), "--contest", contest]
-    if profile is None:
-        cmd = [sys.executable, "-c", CLI, *args]
-    else:  # cProfile runs a script, not -c
-        script = out.parent / "turtlescout_cli.py"
-        script.write_text(CLI)
-        cmd = [sys.executable, "-m", "cProfile", "-o", str(profile), str(script), *args]
+    cli = ["-m", "turtlescout.cli", *args]
+    if profile is not None:
+        cli = ["-m", "cProfile", "-o", str(profile), *cli]
+    cmd = [sys.executable, *cli]
     subprocess.run(cmd, check=True, env=os.environ.copy())
     return json.loads((out / "metrics.json").read_text())
 

@@ -11,6 +11,7 @@ import struct
 import subprocess
 import sys
 import threading
+import time
 from base64 import b64decode
 from pathlib import Path
 from types import SimpleNamespace
@@ -318,6 +319,14 @@ def start_cli(tmp_path, *args) -> tuple[subprocess.Popen, str]:
             return proc, m.group(1)
     proc.wait()
     raise AssertionError(f"no live-view link announced (exit {proc.returncode})")
+
+
+def wait_for_a_line(path: Path, timeout_s: float = 120.0) -> None:
+    """Wait until the file ``path`` holds something (a sweep's first result), at most
+    ``timeout_s``; the caller asserts what it needs."""
+    deadline = time.monotonic() + timeout_s
+    while time.monotonic() < deadline and not (path.is_file() and path.read_text()):
+        time.sleep(0.05)
 
 
 def stop(proc: subprocess.Popen) -> int:

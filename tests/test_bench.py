@@ -10,10 +10,10 @@ import shutil
 import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import pytest
+from conftest import wait_for_a_line
 
 from turtlescout.bench.jobs import (
     cross_product,
@@ -151,9 +151,7 @@ def test_sigterm_midway_then_rerun_finishes_the_rest(tmp_path, slow_bots):
     proc = subprocess.Popen([sys.executable, "-m", "turtlescout.cli", "bench", *argv, "--quiet"],
                             env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     results = out / "results.jsonl"
-    deadline = time.monotonic() + 120
-    while time.monotonic() < deadline and not (results.exists() and results.read_text()):
-        time.sleep(0.05)
+    wait_for_a_line(results)
     proc.send_signal(signal.SIGTERM)
     _, stderr = proc.communicate(timeout=60)
     assert proc.returncode == 143, stderr

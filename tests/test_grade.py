@@ -14,6 +14,7 @@ import time
 from pathlib import Path
 
 import pytest
+from conftest import wait_for_a_line
 
 from turtlescout.cli import main
 from turtlescout.errors import InputError
@@ -415,13 +416,10 @@ def test_a_stopped_grading_resumes(python_class, tmp_path):
     out = tmp_path / "out"
     args = [str(python_class), "--arena-seeds", "0-1", "--time-limit", "5", "--workers", "1",
             "--out", str(out), "--quiet"]
-    proc = subprocess.Popen([sys.executable, "-c", "import sys; from turtlescout.cli import "
-                             "main; sys.exit(main(sys.argv[1:]))", "grade", *args],
+    proc = subprocess.Popen([sys.executable, "-m", "turtlescout.cli", "grade", *args],
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE)
     results = out / "results.jsonl"
-    deadline = time.monotonic() + 120
-    while time.monotonic() < deadline and not (results.is_file() and results.read_text()):
-        time.sleep(0.2)
+    wait_for_a_line(results)
     proc.send_signal(signal.SIGINT)
     _, err = proc.communicate(timeout=120)
     assert proc.returncode == 130, err
